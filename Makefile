@@ -1,0 +1,33 @@
+# The README's two commands: `make demo` and `make test`. Every target sets itself up.
+PY      := .venv/bin/python
+STAMP   := .venv/.installed
+export SDL_VIDEODRIVER ?= dummy
+export MPLBACKEND ?= Agg
+
+.PHONY: venv test test-slow demo bench clean
+
+venv: $(STAMP)
+
+# torch first, pinned to the CPU build that lies on this machine's disk; the package's
+# range (torch>=2.2,<3) is then already satisfied and pip pulls nothing larger.
+$(STAMP): pyproject.toml
+	python3 -m venv .venv
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e ".[all]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -m "not slow" -q
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -m slow -q
+
+demo: $(STAMP)
+	$(PY) -m mech_envs.demo --out runs/demo
+
+bench: $(STAMP)
+	$(PY) benchmarks/throughput.py
+
+clean:
+	rm -rf .venv runs .pytest_cache
