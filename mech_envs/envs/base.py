@@ -1,0 +1,169 @@
+"""What every mech_envs task shares: action mapping, substepped integration, reset, checks, render.
+
+A task subclass supplies a :class:`~mech_envs.systems.base.System` and the task hooks
+(:meth:`MechEnv.sample_state`, :meth:`MechEnv.observe`, :meth:`MechEnv.reward`, ...).  The hooks
+that map states to observations, controls and rewards are batched over leading axes, so a
+vector env can call the very same functions on ``(B, n)`` arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from mech_envs import validation
+from mech_envs.systems.base import System, relative_drift
+
+
+class MechEnv(gym.Env):
+    """Base class of the mech_envs tasks (not registered itself).
+
+    Finite actions outside ``[-1, 1]`` are clipped; NaN/inf or wrongly shaped actions raise
+    ``ValueError``.  A step that leaves the state non-finite (or that a task flags as numerically
+    untrustworthy) ends the episode with ``terminated=True`` and ``info["numerical_error"]=True``
+    and keeps the last good state, so no NaN ever reaches an observation.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(self, system: System, *, dt: float, substeps: int, max_control, render_mode: str | None = None):
+        self.system = system
+        self.dt = validation.positive("dt", dt)
+        self.substeps = validation.integer_at_least("substeps", substeps, 1)
+        self.max_control = np.broadcast_to(np.asarray(max_control, dtype=np.float64), (self.action_dim,)).copy()
+        if not np.all(np.isfinite(self.max_control) & (self.max_control >= 0)):
+            raise ValueError(f"the control limit must be finite and >= 0, got {max_control!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
+        self._state: np.ndarray | None = None
+        self._start_invariants: dict[str, np.ndarray] = {}
+        self._window = None
+
+    # ----- task hooks ---------------------------------------------------------------------
+    @property
+    def action_dim(self) -> int:
+        """Number of action components (defaults to the system's control dimension)."""
+        return self.system.control_dim
+
+    def sample_state(self, rng: np.random.Generator) -> np.ndarray:
+        """The initial state distribution (one state, float64)."""
+        raise NotImplementedError
+
+    def observe(self, state: np.ndarray) -> np.ndarray:
+        """Observation(s) of state(s) (..., n) -> (..., d), before clipping to the space."""
+        raise NotImplementedError
+
+    def control(self, action: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Physical control from a clipped action: ``action * max_control`` by default."""
+        return action * self.max_control
+
+    def reward(self, previous: np.ndarray, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reward(s) of the transition and its named terms."""
+        raise NotImplementedError
+
+    def failed(self, state: np.ndarray) -> np.ndarray:
+        """Task failure (terminates the episode); never by default."""
+        return np.zeros(state.shape[:-1], dtype=bool)
+
+    def numerically_bad(self, state: np.ndarray) -> np.ndarray:
+        """States the integrator cannot be trusted on; non-finite ones by default."""
+        return ~np.all(np.isfinite(state), axis=-1)
+
+    def task_info(self, state: np.ndarray, terminated: bool) -> dict[str, Any]:
+        """Extra per-step information of the task (e.g. ``is_success``); called after each step."""
+        return {}
+
+    def render_frame(self, state: np.ndarray) -> np.ndarray:
+        """An ``(H, W, 3) uint8`` picture of a state."""
+        raise NotImplementedError
+
+    # ----- the Gymnasium API ----------------------------------------------------------------
+    @property
+    def state(self) -> np.ndarray:
+        """A float64 copy of the physical state, shape ``(n,)``."""
+        if self._state is None:
+            raise RuntimeError("call reset() before reading the state")
+        return self._state.copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "state" in options:
+            self._state = self.system.validate_state(options["state"])
+        else:
+            self._state = self.sample_state(self.np_random)
+        self._start_invariants = self.system.invariants(self._state)
+        self.on_reset(self._state)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(self._state), self._info(self._state, {}, False)
+
+    def on_reset(self, state: np.ndarray) -> None:
+        """Reset per-episode task bookkeeping (nothing by default)."""
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        action = self.check_action(action)
+        previous = self._state
+        new = self.system.integrate(previous, self.control(action, previous), self.dt, self.substeps)
+        if self.numerically_bad(new):
+            terms = {"numerical_error": True}
+            obs = self._observation(previous)
+            return obs, 0.0, True, False, self._info(previous, terms, True)
+        self._state = new
+        reward, terms = self.reward(previous, new, action)
+        terminated = bool(self.failed(new))
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(new), float(reward), terminated, False, self._info(new, terms, terminated)
+
+    def check_action(self, action) -> np.ndarray:
+        """The action as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
+            raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
+        a = a.reshape(self.action_space.shape)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a}")
+        return np.clip(a, -1.0, 1.0)
+
+    def _observation(self, state: np.ndarray) -> np.ndarray:
+        space = self.observation_space
+        return np.clip(self.observe(state), space.low, space.high).astype(np.float32)
+
+    def _info(self, state: np.ndarray, terms: dict, terminated: bool) -> dict[str, Any]:
+        info: dict[str, Any] = {"numerical_error": bool(terms.pop("numerical_error", False))}
+        info.update({f"reward_{k}": float(v) for k, v in terms.items()})
+        now = self.system.invariants(state)
+        for key, value in now.items():
+            info[key] = value if np.ndim(value) else float(value)
+        drift = relative_drift(now, self._start_invariants, self.system.vector_invariants)
+        info.update({f"{k}_drift": float(v) for k, v in drift.items()})
+        info.update(self.task_info(state, terminated))
+        return info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human" to gym.make')
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        frame = self.render_frame(self._state)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            from mech_envs.render.canvas import Window
+
+            self._window = Window(type(self).__name__, frame.shape[1], frame.shape[0], self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
+            self._window = None

@@ -1,0 +1,21 @@
+"""The registry of every mech_envs id: entry point and episode length, in one table."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+# id -> (entry point, max_episode_steps)
+_ENVS: dict[str, tuple[str, int]] = {
+    "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.rigid_body:IntermediateAxisEnv", 300),
+    "mech_envs/NutationDamping-v0": ("mech_envs.envs.rigid_body:NutationDampingEnv", 300),
+    "mech_envs/HeavyTop-v0": ("mech_envs.envs.rigid_body:HeavyTopEnv", 400),
+}
+
+ENV_IDS: tuple[str, ...] = tuple(_ENVS)
+
+
+def register_envs() -> None:
+    """Register every id (idempotent: ids already registered are left alone)."""
+    for env_id, (entry_point, steps) in _ENVS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)

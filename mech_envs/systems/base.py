@@ -1,0 +1,79 @@
+"""The physics contract every system follows (DESIGN.md): pure numpy, no gymnasium.
+
+A system knows its state and control, the time derivative of one under the other, how to
+integrate it, and what it conserves.  Every method is batched over leading axes: a state of
+shape ``(n,)`` and a batch ``(B, n)`` take the same code path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mech_envs import validation
+from mech_envs.integrators import rk4
+
+
+class System:
+    """Base class: subclasses set the labels and implement :meth:`derivative` and :meth:`energy`."""
+
+    state_labels: tuple[str, ...] = ()
+    control_labels: tuple[str, ...] = ()
+    #: names of the invariants that are vectors (last axis) rather than scalars
+    vector_invariants: frozenset[str] = frozenset()
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.state_labels)
+
+    @property
+    def control_dim(self) -> int:
+        return len(self.control_labels)
+
+    def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
+        """``x' = f(x, u)``: shapes (..., n), (..., m) -> (..., n), physical units."""
+        raise NotImplementedError
+
+    def project(self, state: np.ndarray) -> np.ndarray:
+        """Restore constraints the integrator drifts off (e.g. |q| = 1); identity by default."""
+        return state
+
+    def integrate(self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+        """Advance by ``dt`` in ``substeps`` RK4 steps, control constant; then :meth:`project`."""
+        if not dt > 0.0:
+            raise ValueError(f"dt must be > 0, got {dt!r}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        return self.project(rk4(self.derivative, state, control, dt, substeps))
+
+    def energy(self, state: np.ndarray) -> np.ndarray:
+        """Total mechanical energy (...,)."""
+        raise NotImplementedError
+
+    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Quantities conserved by the uncontrolled motion, by name."""
+        return {"energy": self.energy(state)}
+
+    def validate_state(self, state) -> np.ndarray:
+        """A float64 copy of one physical state; ValueError if it is not one."""
+        return validation.finite_vector("state", state, self.state_dim)
+
+
+def relative_drift(
+    now: dict[str, np.ndarray],
+    start: dict[str, np.ndarray],
+    vector_keys: frozenset[str] = frozenset(),
+    floor: float = 1e-12,
+) -> dict[str, np.ndarray]:
+    """``|x - x0| / max(|x0|, floor)`` for every invariant, batched over leading axes.
+
+    Invariants named in ``vector_keys`` are vectors on their last axis and use the Euclidean norm.
+    ``floor`` guards invariants that start at zero (a body at rest has no angular momentum).
+    """
+    out = {}
+    for key, x0 in start.items():
+        x0 = np.asarray(x0)
+        dx = np.asarray(now[key]) - x0
+        if key in vector_keys:
+            dx, x0 = np.linalg.norm(dx, axis=-1), np.linalg.norm(x0, axis=-1)
+        out[key] = np.abs(dx) / np.maximum(np.abs(x0), floor)
+    return out

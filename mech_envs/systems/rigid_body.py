@@ -1,0 +1,123 @@
+"""A rigid body about a fixed point: Euler's equations and quaternion kinematics.
+
+State ``(qw, qx, qy, qz, w1, w2, w3)``: the unit quaternion (scalar first) rotating body axes into
+the inertial frame, and the angular velocity in body principal axes (rad/s).  The fixed point is
+the centre of mass for a free body, the tip for a top.  The equations (Goldstein §5.5-5.6; the
+notes' eq. 3 with an external torque)::
+
+    I1 w1' = (I2 - I3) w2 w3 + tau1        (and cyclic),   i.e.  I w' = (I w) x w + tau
+    q'     = ½ q ⊗ (0, w)
+
+Uniform gravity ``-g z`` acts on the mass at ``com_distance`` R along body axis 3; its torque about
+the fixed point in body axes is ``R e3 x (-M g ẑ_b) = M g R (ẑ_b,2, -ẑ_b,1, 0)``, where
+``ẑ_b = R(q)^T ẑ`` is the vertical seen from the body.  Integrating the quaternion rather than Euler
+angles keeps the equations free of the gimbal-lock singularity at θ = 0; the notes' Euler-angle
+equations serve as a test of this form (tests/test_rigid_body.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mech_envs import rotations, validation
+from mech_envs.systems.base import System
+
+
+class RigidBody(System):
+    """Rigid body about a fixed point under an external torque and optional gravity.
+
+    Args:
+        inertia: principal moments ``(I1, I2, I3)`` about the fixed point, kg·m²; positive and
+            obeying the triangle inequality ``I1 <= I2 + I3`` (and cyclic), as every real body does.
+        mass: kg (matters only with gravity).
+        com_distance: signed distance R of the centre of mass along body axis 3, m.
+        gravity: g, m/s², acting along inertial ``-z``.
+        torque_frame: ``"body"`` (control = torque in body axes, thrusters on the body) or
+            ``"inertial"`` (control = torque in the inertial frame, e.g. from a fixed actuator).
+    """
+
+    state_labels = ("qw", "qx", "qy", "qz", "w1", "w2", "w3")
+
+    def __init__(self, inertia=(0.5, 1 / 3, 0.25), mass: float = 1.0, com_distance: float = 0.0, gravity: float = 0.0, torque_frame: str = "body"):
+        inertia = validation.finite_vector("inertia", inertia, 3)
+        if np.any(inertia <= 0):
+            raise ValueError(f"inertia must be positive, got {tuple(inertia)}")
+        for i in range(3):
+            others = inertia[(i + 1) % 3] + inertia[(i + 2) % 3]
+            if inertia[i] > others * (1 + 1e-12):
+                raise ValueError(
+                    f"inertia {tuple(inertia)} violates the triangle inequality I{i + 1} <= "
+                    f"I{(i + 1) % 3 + 1} + I{(i + 2) % 3 + 1}: no rigid body has these moments"
+                )
+        if torque_frame not in ("body", "inertial"):
+            raise ValueError(f'torque_frame must be "body" or "inertial", got {torque_frame!r}')
+        self.inertia = inertia
+        self.mass = validation.positive("mass", mass)
+        self.com_distance = float(validation.finite_vector("com_distance", [com_distance], 1)[0])
+        self.gravity = validation.positive("gravity", gravity, allow_zero=True)
+        self.torque_frame = torque_frame
+        self.control_labels = ("tau1", "tau2", "tau3") if torque_frame == "body" else ("tau_x", "tau_y", "tau_z")
+        self.mgR = self.mass * self.gravity * self.com_distance  # N·m: the gravity torque scale
+        self.symmetric = bool(np.isclose(inertia[0], inertia[1], rtol=1e-12, atol=0.0))
+        self.vector_invariants = frozenset() if self.mgR else frozenset({"angular_momentum"})
+
+    # ----- dynamics -----------------------------------------------------------------------
+    def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
+        """``(q', w')`` of shape (..., 7) for torques (..., 3) in N·m."""
+        q, w = state[..., :4], state[..., 4:]
+        torque = control if self.torque_frame == "body" else rotations.rotate_inverse(q, control)
+        if self.mgR:
+            zb = self.vertical_in_body(q)
+            torque = torque + self.mgR * np.stack([zb[..., 1], -zb[..., 0], np.zeros_like(zb[..., 0])], axis=-1)
+        w_dot = (np.cross(self.inertia * w, w) + torque) / self.inertia
+        return np.concatenate([rotations.kinematics(q, w), w_dot], axis=-1)
+
+    def project(self, state: np.ndarray) -> np.ndarray:
+        """Renormalise the quaternion (once per control step)."""
+        return np.concatenate([rotations.normalize(state[..., :4]), state[..., 4:]], axis=-1)
+
+    @staticmethod
+    def vertical_in_body(q: np.ndarray) -> np.ndarray:
+        """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (the third row of R(q))."""
+        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+    @staticmethod
+    def symmetry_axis(q: np.ndarray) -> np.ndarray:
+        """Body axis 3 in the inertial frame (the third column of R(q))."""
+        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+    # ----- invariants ---------------------------------------------------------------------
+    def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
+        """``T = ½ Σ I_i w_i²`` (J)."""
+        return 0.5 * np.sum(self.inertia * state[..., 4:] ** 2, axis=-1)
+
+    def potential_energy(self, state: np.ndarray) -> np.ndarray:
+        """``V = M g R cos θ`` (J), θ the inclination of body axis 3; zero at the fixed point's level."""
+        return self.mgR * self.symmetry_axis(state[..., :4])[..., 2]
+
+    def energy(self, state: np.ndarray) -> np.ndarray:
+        return self.kinetic_energy(state) + self.potential_energy(state)
+
+    def angular_momentum(self, state: np.ndarray) -> np.ndarray:
+        """Inertial angular momentum about the fixed point, ``R(q) I w`` (N·m·s)."""
+        return rotations.rotate(state[..., :4], self.inertia * state[..., 4:])
+
+    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Conserved with zero control: energy and the L vector (torque-free); with gravity, energy,
+        the vertical component ``L_z``, and for a symmetric top (I1 = I2) the spin ``w3``."""
+        if not self.mgR:
+            return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state)}
+        out = {"energy": self.energy(state), "angular_momentum_z": self.angular_momentum(state)[..., 2]}
+        if self.symmetric:
+            out["spin"] = state[..., 6]
+        return out
+
+    def validate_state(self, state) -> np.ndarray:
+        s = super().validate_state(state)
+        norm = np.linalg.norm(s[:4])
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"state[:4] must be a unit quaternion (qw, qx, qy, qz), got |q| = {norm:.9g}")
+        s[:4] /= norm
+        return s
