@@ -40,6 +40,7 @@ class MechEnv(gym.Env):
         self.render_mode = render_mode
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
         self._state: np.ndarray | None = None
+        self._memory: dict[str, np.ndarray] = {}
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
 
@@ -65,16 +66,28 @@ class MechEnv(gym.Env):
         """Reward(s) of the transition and its named terms."""
         raise NotImplementedError
 
-    def failed(self, state: np.ndarray) -> np.ndarray:
-        """Task failure (terminates the episode); never by default."""
+    def initial_memory(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-episode task bookkeeping at reset (e.g. the worst error so far); none by default.
+
+        Memory is an explicit, batched value rather than attributes of the env, so that a vector
+        env keeps one row per sub-env and resets rows independently.
+        """
+        return {}
+
+    def update_memory(self, memory: dict[str, np.ndarray], state: np.ndarray) -> dict[str, np.ndarray]:
+        """Bookkeeping after a step reached ``state``."""
+        return memory
+
+    def is_terminal(self, state: np.ndarray, memory: dict[str, np.ndarray]) -> np.ndarray:
+        """Task failure or completion (terminates the episode); never by default."""
         return np.zeros(state.shape[:-1], dtype=bool)
 
     def numerically_bad(self, state: np.ndarray) -> np.ndarray:
         """States the integrator cannot be trusted on; non-finite ones by default."""
         return ~np.all(np.isfinite(state), axis=-1)
 
-    def task_info(self, state: np.ndarray, terminated: bool) -> dict[str, Any]:
-        """Extra per-step information of the task (e.g. ``is_success``); called after each step."""
+    def task_info(self, state: np.ndarray, memory: dict[str, np.ndarray], terminated: np.ndarray) -> dict[str, np.ndarray]:
+        """Extra per-step information of the task (e.g. ``is_success``), batched."""
         return {}
 
     def render_frame(self, state: np.ndarray) -> np.ndarray:
@@ -97,13 +110,10 @@ class MechEnv(gym.Env):
         else:
             self._state = self.sample_state(self.np_random)
         self._start_invariants = self.system.invariants(self._state)
-        self.on_reset(self._state)
+        self._memory = self.initial_memory(self._state)
         if self.render_mode == "human":
             self.render()
         return self._observation(self._state), self._info(self._state, {}, False)
-
-    def on_reset(self, state: np.ndarray) -> None:
-        """Reset per-episode task bookkeeping (nothing by default)."""
 
     def step(self, action):
         if self._state is None:
@@ -117,7 +127,8 @@ class MechEnv(gym.Env):
             return obs, 0.0, True, False, self._info(previous, terms, True)
         self._state = new
         reward, terms = self.reward(previous, new, action)
-        terminated = bool(self.failed(new))
+        self._memory = self.update_memory(self._memory, new)
+        terminated = bool(self.is_terminal(new, self._memory))
         if self.render_mode == "human":
             self.render()
         return self._observation(new), float(reward), terminated, False, self._info(new, terms, terminated)
@@ -144,7 +155,8 @@ class MechEnv(gym.Env):
             info[key] = value if np.ndim(value) else float(value)
         drift = relative_drift(now, self._start_invariants, self.system.vector_invariants)
         info.update({f"{k}_drift": float(v) for k, v in drift.items()})
-        info.update(self.task_info(state, terminated))
+        for key, value in self.task_info(state, self._memory, np.asarray(terminated)).items():
+            info[key] = np.asarray(value).item() if np.ndim(value) == 0 else value  # Python float / bool
         return info
 
     def render(self):

@@ -36,8 +36,8 @@ class _RigidBodyTask(MechEnv):
     def observe(self, state: np.ndarray) -> np.ndarray:
         return state[..., 4:] / self.spin_rate
 
-    def task_info(self, state, terminated):
-        return {"angular_momentum": self.system.angular_momentum(state), "kinetic_energy": float(self.system.kinetic_energy(state))}
+    def task_info(self, state, memory, terminated):
+        return {"angular_momentum": self.system.angular_momentum(state), "kinetic_energy": self.system.kinetic_energy(state)}
 
     def render_frame(self, state: np.ndarray) -> np.ndarray:
         return draw_box_body(state, self.system.inertia, self.system.angular_momentum(state))
@@ -140,17 +140,18 @@ class IntermediateAxisEnv(_RigidBodyTask):
         effort = -self.action_cost * np.sum(action**2, axis=-1)
         return alignment + effort, {"alignment": alignment, "action": effort}
 
-    def failed(self, state):
+    def is_terminal(self, state, memory):
         return spin_angle(state[..., 4:], 1) > self.max_angle
 
-    def on_reset(self, state):
-        self._worst_angle = 0.0
+    def initial_memory(self, state):
+        return {"worst_angle": spin_angle(state[..., 4:], 1)}
 
-    def task_info(self, state, terminated):
-        angle = float(spin_angle(state[4:], 1))
-        self._worst_angle = max(self._worst_angle, angle)  # per-episode bookkeeping for is_success
-        info = super().task_info(state, terminated)
-        info.update(spin_angle=angle, is_success=bool(self._worst_angle <= self.success_angle and not terminated))
+    def update_memory(self, memory, state):
+        return {"worst_angle": np.maximum(memory["worst_angle"], spin_angle(state[..., 4:], 1))}
+
+    def task_info(self, state, memory, terminated):
+        info = super().task_info(state, memory, terminated)
+        info.update(spin_angle=spin_angle(state[..., 4:], 1), is_success=(memory["worst_angle"] <= self.success_angle) & ~terminated)
         return info
 
 
@@ -249,10 +250,10 @@ class NutationDampingEnv(_RigidBodyTask):
         effort = -self.action_cost * np.sum(action**2, axis=-1)
         return nutation + effort, {"nutation": nutation, "action": effort}
 
-    def task_info(self, state, terminated):
-        info = super().task_info(state, terminated)
-        transverse = float(np.hypot(state[4], state[5]))
-        info.update(transverse_rate=transverse, is_success=bool(transverse <= self.success_rate * self.spin_rate))
+    def task_info(self, state, memory, terminated):
+        info = super().task_info(state, memory, terminated)
+        transverse = np.hypot(state[..., 4], state[..., 5])
+        info.update(transverse_rate=transverse, is_success=transverse <= self.success_rate * self.spin_rate)
         return info
 
 
@@ -410,15 +411,15 @@ class HeavyTopEnv(MechEnv):
         effort = -self.action_cost * np.sum(action**2, axis=-1)
         return closeness + effort, {"precession": closeness, "action": effort}
 
-    def failed(self, state):
+    def is_terminal(self, state, memory):
         return self.nodal_frame(state)[0] > self.fall_inclination
 
-    def task_info(self, state, terminated):
+    def task_info(self, state, memory, terminated):
         o = self.observe(state)
-        theta = float(self.nodal_frame(state)[0])
-        success = abs(theta - self.target_inclination) < np.radians(2.0) and float(np.hypot(o[1], o[2])) < 0.15
-        return {"inclination": theta, "kinetic_energy": float(self.system.kinetic_energy(state)),
-                "potential_energy": float(self.system.potential_energy(state)), "is_success": bool(success and not terminated)}
+        theta = self.nodal_frame(state)[0]
+        success = (np.abs(theta - self.target_inclination) < np.radians(2.0)) & (np.hypot(o[..., 1], o[..., 2]) < 0.15)
+        return {"inclination": theta, "kinetic_energy": self.system.kinetic_energy(state),
+                "potential_energy": self.system.potential_energy(state), "is_success": success & ~terminated}
 
     def render_frame(self, state):
         return draw_top(state, self.system.com_distance, radius=0.025, angular_momentum=self.system.angular_momentum(state))

@@ -119,5 +119,4 @@ class RigidBody(System):
         norm = np.linalg.norm(s[:4])
         if abs(norm - 1.0) > 1e-6:
             raise ValueError(f"state[:4] must be a unit quaternion (qw, qx, qy, qz), got |q| = {norm:.9g}")
-        s[:4] /= norm
-        return s
+        return s  # kept bit for bit: reset(options={"state": s}) starts exactly at s
