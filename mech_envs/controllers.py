@@ -10,6 +10,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from mech_envs import rotations
+
 from mech_envs.envs.rigid_body import HeavyTopEnv, IntermediateAxisEnv, NutationDampingEnv
 
 
@@ -41,7 +43,7 @@ class IntermediateAxisPD(Controller):
         inertia, s = e.system.inertia, e.spin_rate
         w = obs * s
         target = np.array([0.0, s, 0.0])
-        torque = -np.cross(inertia * w, w) - self.gain * inertia * (w - target)
+        torque = -rotations.cross(inertia * w, w) - self.gain * inertia * (w - target)
         return np.clip(torque / e.max_torque, -1.0, 1.0)
 
 

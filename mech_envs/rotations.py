@@ -9,6 +9,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` on the last axis; written out because ``np.cross`` costs ~3x more on small arrays."""
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
+
+
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p ⊗ q``; shapes (..., 4)."""
     pw, px, py, pz = np.moveaxis(p, -1, 0)
@@ -50,15 +57,15 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Body-frame vector(s) ``v`` (..., 3) expressed in the inertial frame: ``R(q) v``."""
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + q[..., :1] * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + q[..., :1] * t + cross(u, t)
 
 
 def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Inertial-frame vector(s) ``v`` expressed in the body frame: ``R(q)^T v``."""
     u = q[..., 1:]
-    t = 2.0 * np.cross(v, u)
-    return v + q[..., :1] * t + np.cross(t, u)
+    t = 2.0 * cross(v, u)
+    return v + q[..., :1] * t + cross(t, u)
 
 
 def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -79,6 +86,6 @@ def kinematics(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
     w = q[..., :1]
     u = q[..., 1:]
     return 0.5 * np.concatenate(
-        [-np.sum(u * omega_body, axis=-1, keepdims=True), w * omega_body + np.cross(u, omega_body)],
+        [-np.sum(u * omega_body, axis=-1, keepdims=True), w * omega_body + cross(u, omega_body)],
         axis=-1,
     )

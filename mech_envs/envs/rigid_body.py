@@ -387,7 +387,7 @@ class HeavyTopEnv(MechEnv):
 
     def observe(self, state):
         theta, e3, e_theta, e_phi = self.nodal_frame(state)
-        axis_rate = np.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
+        axis_rate = rotations.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
         phi_star = self.steady_precession_rate(state[..., 6], self.target_inclination)
         return np.stack([
             (theta - self.target_inclination) / self.theta_scale,

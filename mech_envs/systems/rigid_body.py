@@ -69,7 +69,7 @@ class RigidBody(System):
         if self.mgR:
             zb = self.vertical_in_body(q)
             torque = torque + self.mgR * np.stack([zb[..., 1], -zb[..., 0], np.zeros_like(zb[..., 0])], axis=-1)
-        w_dot = (np.cross(self.inertia * w, w) + torque) / self.inertia
+        w_dot = (rotations.cross(self.inertia * w, w) + torque) / self.inertia
         return np.concatenate([rotations.kinematics(q, w), w_dot], axis=-1)
 
     def project(self, state: np.ndarray) -> np.ndarray:
