@@ -24,7 +24,7 @@ test-slow: $(STAMP)
 	$(PY) -m pytest -m slow -q
 
 demo: $(STAMP)
-	$(PY) -m mech_envs.demo --out runs/demo
+	$(PY) -m training.demo --out runs/demo
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

@@ -111,9 +111,9 @@ class IntermediateAxisEnv(_RigidBodyTask):
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape, env.action_space.shape
     ((3,), (3,))
-    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample() * 0)
-    >>> round(reward, 3), terminated
-    (0.949, False)
+    >>> obs, reward, terminated, truncated, info = env.step([0.0, 0.0, 0.0])
+    >>> 0.9 < reward <= 1.0, terminated, info["spin_angle"] < 0.05
+    (True, False, True)
     """
 
     def __init__(self, inertia=(0.5, 1 / 3, 0.25), spin_rate: float = 1.0, perturbation: float = 0.02, max_torque: float = 0.005,

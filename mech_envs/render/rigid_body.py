@@ -50,7 +50,7 @@ def draw_box_body(state: np.ndarray, inertia: np.ndarray, angular_momentum: np.n
     """A free rigid body: shaded box, principal axes, and the angular momentum direction (black)."""
     half = box_half_sizes(inertia)
     half = np.maximum(half, 0.04 * half.max()) / half.max()  # largest half-side = 1
-    canvas = Canvas(size, size, extent=1.9)
+    canvas = Canvas(size, size, extent=2.4)
     q = state[:4]
     axes = rotations.to_matrix(q).T  # rows: body axes in the inertial frame
     view = view_basis()[2]
@@ -64,16 +64,17 @@ def draw_box_body(state: np.ndarray, inertia: np.ndarray, angular_momentum: np.n
             corners = np.array([centre + sj * half[j] * axes[j] + sk * half[k] * axes[k] for sj, sk in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
             xy, _ = project(corners)
             canvas.polygon(xy, _shade(FACE_COLORS[i], normal @ view))
+            canvas.polyline(np.vstack([xy, xy[:1]]), (90, 90, 90), 1.5)
     for i in range(3):
-        tip, _ = project(1.45 * max(half[i], 0.3) * axes[i])
-        canvas.line(np.zeros(2), tip, AXIS_COLORS[i], 3)
-    _draw_momentum(canvas, angular_momentum, 1.7)
+        tip, _ = project(1.5 * max(half[i], 0.5) * axes[i])
+        canvas.line(np.zeros(2), tip, AXIS_COLORS[i], 4)
+    _draw_momentum(canvas, angular_momentum, 2.1)
     return canvas.image
 
 
 def draw_top(state: np.ndarray, com_distance: float, radius: float, angular_momentum: np.ndarray, size: int = 400) -> np.ndarray:
     """A top on its tip: floor, shadow of the axis, cone and disc, spin mark, and L direction."""
-    scale = 1.0 / max(abs(com_distance), radius)
+    scale = 0.75 / max(abs(com_distance), radius)
     canvas = Canvas(size, size, extent=2.0)
     q = state[:4]
     e1, e2, e3 = rotations.to_matrix(q).T
@@ -92,8 +93,8 @@ def draw_top(state: np.ndarray, com_distance: float, radius: float, angular_mome
         canvas.polygon(project(disc)[0], _shade((230, 200, 130), 0.9))
     mark = project(np.array([base + h * e3, base + h * e3 + r * e1]))[0]
     canvas.line(mark[0], mark[1], AXIS_COLORS[0], 3)
-    canvas.line(project(base)[0], project(base + 1.35 * h * e3)[0], AXIS_COLORS[2], 3)
-    _draw_momentum(canvas, angular_momentum, 1.3, origin=base)
+    canvas.line(project(base + h * e3)[0], project(base + 1.6 * h * e3)[0], AXIS_COLORS[2], 4)
+    _draw_momentum(canvas, angular_momentum, 1.6, origin=base)
     return canvas.image
 
 
