@@ -1,0 +1,243 @@
+"""Evaluate a trained run against the baselines, with a report, plots and a video.
+
+    python -m training.evaluate runs/IntermediateAxis-v0_ppo_s0 [--episodes 20]
+    python -m training.evaluate --baseline classical --env mech_envs/IntermediateAxis-v0
+
+Every policy — the trained model and the baselines ``zero``, ``random`` and ``classical`` (the task's
+controller from :mod:`mech_envs.controllers`) — plays the same seeded episodes (seeds 10000, 10001, …,
+never used in training).  Writes ``eval.json``, ``report.md``, ``learning_curve.png``,
+``trajectories.png`` and ``episode.gif`` into the run directory (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import mech_envs  # noqa: F401  (registers the ids)
+from mech_envs.controllers import classical_controller
+
+BASELINES = ("zero", "random", "classical")
+EVAL_SEED = 10_000
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def baseline_policy(name: str, env: gym.Env, seed: int = 0) -> Policy:
+    if name == "zero":
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        return lambda obs: zero
+    if name == "random":
+        space = gym.spaces.Box(env.action_space.low, env.action_space.high, dtype=np.float32, seed=seed)
+        return lambda obs: space.sample()
+    if name == "classical":
+        controller = classical_controller(env)
+        return lambda obs: controller.predict(obs)[0]
+    raise ValueError(f"baseline must be one of {BASELINES}, got {name!r}")
+
+
+def trained_policy(run_dir: pathlib.Path) -> tuple[Policy, dict]:
+    """The deterministic policy of a run, observations normalised with its saved statistics."""
+    import pickle
+
+    from training.train import algo_class
+
+    record = json.loads((run_dir / "run.json").read_text())
+    model = algo_class(record["algo"]).load(run_dir / "model.zip", device="cpu")
+    normalizer = None
+    if record.get("normalize"):
+        with open(run_dir / "vecnormalize.pkl", "rb") as f:
+            normalizer = pickle.load(f)
+        normalizer.training = False
+
+    def act(obs):
+        x = obs[None]
+        if normalizer is not None:
+            x = normalizer.normalize_obs(x)
+        return model.predict(x, deterministic=True)[0][0]
+
+    return act, record
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False) -> dict:
+    """One seeded episode: return, length, success, control impulse ∫|u| dt, observations (and frames)."""
+    obs, info = env.reset(seed=seed)
+    task = env.unwrapped
+    observations, images = [obs], [env.render()] if frames else []
+    total, impulse, steps, done = 0.0, 0.0, 0, False
+    while not done:
+        action = np.asarray(policy(obs), dtype=np.float32)
+        impulse += float(np.linalg.norm(task.control(task.check_action(action), task.state))) * task.dt
+        obs, reward, terminated, truncated, info = env.step(action)
+        total, steps, done = total + reward, steps + 1, terminated or truncated
+        observations.append(obs)
+        if frames and steps % 2 == 0:
+            images.append(env.render())
+    return {"return": total, "length": steps, "success": bool(info.get("is_success", False)), "impulse": impulse,
+            "terminated": terminated, "numerical_error": bool(info.get("numerical_error", False)),
+            "observations": np.array(observations), "frames": images}
+
+
+def evaluate_policy(env_id: str, policy: Policy, episodes: int, env_kwargs: dict | None = None) -> dict:
+    """Summary statistics over ``episodes`` seeded episodes."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    rows = [run_episode(env, policy, EVAL_SEED + k) for k in range(episodes)]
+    returns = np.array([r["return"] for r in rows])
+    return {"episodes": episodes, "return_mean": float(returns.mean()), "return_std": float(returns.std()),
+            "success_rate": float(np.mean([r["success"] for r in rows])), "length_mean": float(np.mean([r["length"] for r in rows])),
+            "impulse_mean": float(np.mean([r["impulse"] for r in rows])), "numerical_errors": int(sum(r["numerical_error"] for r in rows))}
+
+
+def learning_curve(run_dir: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
+    """(cumulative timesteps, episode return) from the run's Monitor CSVs, all segments in order."""
+    import csv
+
+    steps, returns, offset = [], [], 0
+    for segment in sorted((run_dir / "monitor").glob("segment*"), key=lambda p: int(p.name[7:])):
+        rows = []
+        for path in segment.glob("*.monitor.csv"):
+            with open(path) as f:
+                next(f)  # Monitor's JSON header line
+                rows += [(float(r["t"]), int(r["l"]), float(r["r"])) for r in csv.DictReader(f)]
+        rows.sort()
+        for _, length, ret in rows:
+            offset += length
+            steps.append(offset)
+            returns.append(ret)
+    return np.array(steps), np.array(returns)
+
+
+def plot_learning_curve(run_dir: pathlib.Path, path: pathlib.Path, references: dict[str, float]) -> None:
+    import matplotlib.pyplot as plt
+
+    steps, returns = learning_curve(run_dir)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if len(returns):
+        window = max(1, len(returns) // 50)
+        smooth = np.convolve(returns, np.ones(window) / window, mode="valid")
+        ax.plot(steps, returns, ".", ms=2, alpha=0.3, color="tab:blue")
+        ax.plot(steps[window - 1:], smooth, color="tab:blue", label="training episodes (running mean)")
+    for (name, value), color in zip(references.items(), ("tab:green", "tab:gray", "tab:orange")):
+        ax.axhline(value, ls="--", color=color, label=f"{name} (eval mean)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode return")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(episodes: dict[str, dict], dt: float, path: pathlib.Path) -> None:
+    import matplotlib.pyplot as plt
+
+    dims = next(iter(episodes.values()))["observations"].shape[1]
+    fig, axes = plt.subplots(dims, 1, figsize=(8, 1.8 * dims + 1), sharex=True, squeeze=False)
+    for name, episode in episodes.items():
+        obs = episode["observations"]
+        t = np.arange(len(obs)) * dt
+        for i in range(dims):
+            axes[i, 0].plot(t, obs[:, i], label=name)
+    for i in range(dims):
+        axes[i, 0].set_ylabel(f"obs[{i}]")
+        axes[i, 0].grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=len(episodes))
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: float, fps: int = 15) -> None:
+    from PIL import Image, ImageDraw
+
+    names = list(tiles)
+    n = max(len(v) for v in tiles.values())
+    images = []
+    for i in range(n):
+        row = [tiles[k][min(i, len(tiles[k]) - 1)] for k in names]  # a finished episode holds its last frame
+        image = Image.fromarray(np.hstack(row))
+        draw = ImageDraw.Draw(image)
+        for j, name in enumerate(names):
+            draw.text((10 + j * row[0].shape[1], 10), name, fill=(20, 20, 20))
+        draw.text((10, row[0].shape[0] - 20), f"t = {i * seconds_per_frame:5.2f} s", fill=(20, 20, 20))
+        images.append(image.convert("P", palette=Image.ADAPTIVE))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+
+
+def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int = 20, out: pathlib.Path | None = None,
+                 baselines=BASELINES, video: bool = True) -> dict:
+    """Evaluate a run (or only the baselines when ``run_dir`` is None); write the report files."""
+    policies: dict[str, Policy] = {}
+    record: dict = {}
+    env_kwargs: dict = {}
+    if run_dir is not None:
+        act, record = trained_policy(run_dir)
+        env_id, env_kwargs = record["env"], record.get("env_kwargs", {})
+        policies["trained"] = act
+    probe = gym.make(env_id, **env_kwargs)
+    for name in baselines:
+        policies[name] = baseline_policy(name, probe)
+    results = {name: evaluate_policy(env_id, policy, episodes, env_kwargs) for name, policy in policies.items()}
+    out = pathlib.Path(out or run_dir or pathlib.Path("runs") / f"baseline_{env_id.split('/')[-1]}")
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results}
+    if record:
+        summary["run"] = {k: record[k] for k in ("algo", "seed", "timesteps", "wall_s", "commit")}
+    (out / "eval.json").write_text(json.dumps(summary, indent=2))
+
+    # pictures of one episode (the first evaluation seed) under the trained policy and the baselines
+    shown = [k for k in ("trained", "zero", "classical") if k in policies]
+    env = gym.make(env_id, render_mode="rgb_array" if video else None, **env_kwargs)
+    episodes_shown = {name: run_episode(env, policies[name], EVAL_SEED, frames=video) for name in shown}
+    plot_trajectories(episodes_shown, probe.unwrapped.dt, out / "trajectories.png")
+    if video:
+        write_gif({k: v["frames"] for k, v in episodes_shown.items()}, out / "episode.gif", 2 * probe.unwrapped.dt)
+    if run_dir is not None:
+        plot_learning_curve(run_dir, out / "learning_curve.png", {k: results[k]["return_mean"] for k in ("classical", "zero", "random") if k in results})
+    write_report(out, summary, has_curve=run_dir is not None, video=video)
+    return summary
+
+
+def write_report(out: pathlib.Path, summary: dict, has_curve: bool, video: bool) -> None:
+    lines = [f"# {summary['env']}", ""]
+    if "run" in summary:
+        r = summary["run"]
+        lines += [f"Trained: {r['algo'].upper()}, seed {r['seed']}, {r['timesteps']} steps, {r['wall_s']} s wall, commit {r['commit']}.", ""]
+    n = next(iter(summary["results"].values()))["episodes"]
+    lines += [f"{n} evaluation episodes per policy, seeds {summary['eval_seeds'][0]}–{summary['eval_seeds'][1]}.", "",
+              "| policy | return (mean ± std) | success rate | mean length | control impulse ∫\\|u\\| dt |", "|---|---|---|---|---|"]
+    for name, r in summary["results"].items():
+        lines.append(f"| {name} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['success_rate']:.0%} | {r['length_mean']:.0f} | {r['impulse_mean']:.4g} |")
+    lines.append("")
+    if has_curve:
+        lines += ["![learning curve](learning_curve.png)", ""]
+    lines += ["![trajectories](trajectories.png)", ""]
+    if video:
+        lines += ["![episode](episode.gif)", ""]
+    (out / "report.md").write_text("\n".join(lines))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dir", nargs="?", type=pathlib.Path)
+    parser.add_argument("--baseline", choices=BASELINES, action="append", help="evaluate only these baselines (with --env)")
+    parser.add_argument("--env", default=None)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--out", type=pathlib.Path, default=None)
+    parser.add_argument("--no-video", action="store_true")
+    args = parser.parse_args(argv)
+    if args.run_dir is None and not (args.baseline and args.env):
+        parser.error("give RUN_DIR, or --baseline NAME with --env ID")
+    summary = evaluate_run(args.run_dir, args.env, args.episodes, args.out, tuple(args.baseline or BASELINES), not args.no_video)
+    for name, r in summary["results"].items():
+        print(f"{name:>10}: return {r['return_mean']:9.2f} ± {r['return_std']:.2f}   success {r['success_rate']:.0%}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""Train an SB3 agent on a mech_envs task.
+
+    python -m training.train --env mech_envs/IntermediateAxis-v0 --algo ppo [--timesteps N] [--seed S]
+        [--n-envs K] [--env-kwargs max_torque=0.01 ...] [--out runs/NAME] [--resume]
+
+Hyperparameters come from ``training/hyperparams/<algo>.yml`` (rl-zoo3's format, keyed by env id).
+A run directory holds ``model.zip``, ``vecnormalize.pkl`` (observation/reward statistics, saved with
+the model), ``checkpoints/``, ``tb/`` (TensorBoard), ``monitor/segment<k>/`` (per-episode CSVs of
+each training segment: the learning curve) and ``run.json`` (arguments, hyperparameters, commit, wall time, steps done).  Ctrl-C (SIGINT)
+saves the model before exiting; ``--resume`` continues from the saved model up to ``--timesteps``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import pathlib
+import subprocess
+import time
+from typing import Any
+
+import mech_envs  # noqa: F401  (registers the ids)
+from training import hyperparams
+
+ALGOS = ("ppo", "sac", "td3")
+
+
+def algo_class(name: str):
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[name]
+
+
+def parse_env_kwargs(pairs: list[str]) -> dict[str, Any]:
+    """``["max_torque=0.01", "inertia=(0.5, 0.3, 0.25)"]`` -> a dict of Python literals."""
+    out = {}
+    for pair in pairs or []:
+        if "=" not in pair:
+            raise ValueError(f"--env-kwargs takes key=value pairs, got {pair!r}")
+        key, value = pair.split("=", 1)
+        try:
+            out[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[key] = value  # a bare string such as render_mode=rgb_array
+    return out
+
+
+def commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, monitor_dir: pathlib.Path | None):
+    """SB3 VecEnv of ``n_envs`` monitored copies (``is_success`` reaches SB3's success-rate log)."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir) if monitor_dir else None,
+                        monitor_kwargs={"info_keywords": ("is_success",)})
+
+
+def default_run_dir(env_id: str, algo: str, seed: int) -> pathlib.Path:
+    return pathlib.Path("runs") / f"{env_id.split('/')[-1]}_{algo}_s{seed}"
+
+
+def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None,
+          env_kwargs: dict | None = None, out: pathlib.Path | None = None, resume: bool = False, progress_bar: bool = True,
+          checkpoint_every: int = 50_000, conf_file: pathlib.Path | None = None, verbose: int = 0) -> dict:
+    """Train (or resume) one run; returns the run record written to ``run.json``."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    hp = hyperparams.load(algo, env_id, conf_file)
+    timesteps = int(timesteps if timesteps is not None else hp.get("n_timesteps", 100_000))
+    n_envs = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
+    env_kwargs = env_kwargs or {}
+    out = pathlib.Path(out or default_run_dir(env_id, algo, seed))
+    out.mkdir(parents=True, exist_ok=True)
+    record_path = out / "run.json"
+    previous = json.loads(record_path.read_text()) if resume and record_path.exists() else {}
+
+    segment = len(previous.get("segments", []))  # a resumed run logs its episodes beside the earlier ones
+    venv = make_env(env_id, n_envs, seed + 1000 * segment, env_kwargs, out / "monitor" / f"segment{segment}")
+    norm = hyperparams.normalize_kwargs(hp)
+    cls = algo_class(algo)
+    if resume:
+        if not (out / "model.zip").exists():
+            raise FileNotFoundError(f"--resume: no model.zip in {out}")
+        if norm is not None:
+            venv = VecNormalize.load(str(out / "vecnormalize.pkl"), venv)
+        model = cls.load(out / "model.zip", env=venv, tensorboard_log=str(out / "tb"))
+    else:
+        if norm is not None:
+            venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
+        model = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, tensorboard_log=str(out / "tb"), verbose=verbose,
+                    **hyperparams.to_model_kwargs(hp))
+
+    remaining = max(0, timesteps - model.num_timesteps)
+    checkpoints = CheckpointCallback(save_freq=max(1, checkpoint_every // n_envs), save_path=str(out / "checkpoints"),
+                                     name_prefix="model", save_vecnormalize=norm is not None)
+    start, interrupted = time.time(), False
+    try:
+        model.learn(remaining, callback=checkpoints, progress_bar=progress_bar, reset_num_timesteps=not resume, tb_log_name="run")
+    except KeyboardInterrupt:
+        interrupted = True  # fall through: save what was learned
+    finally:
+        model.save(out / "model.zip")
+        if norm is not None:
+            model.get_env().save(str(out / "vecnormalize.pkl"))
+        wall = time.time() - start
+        record = {
+            "env": env_id, "algo": algo, "seed": seed, "n_envs": n_envs, "env_kwargs": env_kwargs, "target_timesteps": timesteps,
+            "timesteps": int(model.num_timesteps), "normalize": norm is not None,
+            "hyperparams": {k: v for k, v in hp.items()}, "commit": commit(),
+            "segments": previous.get("segments", []) + [{"steps": int(model.num_timesteps), "wall_s": round(wall, 1), "interrupted": interrupted}],
+        }
+        record["wall_s"] = round(sum(s["wall_s"] for s in record["segments"]), 1)
+        record_path.write_text(json.dumps(record, indent=2, default=str))
+        venv.close()
+    if interrupted:
+        print(f"interrupted at {model.num_timesteps} steps: saved {out}/model.zip; continue with --resume")
+    return record
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="mech_envs/IntermediateAxis-v0")
+    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument("--timesteps", type=int, default=None, help="total steps (default: n_timesteps of the YAML entry)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--n-envs", type=int, default=None)
+    parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="run directory (default runs/<Env>_<algo>_s<seed>)")
+    parser.add_argument("--conf-file", type=pathlib.Path, default=None, help="YAML file (default training/hyperparams/<algo>.yml)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its model.zip")
+    parser.add_argument("--checkpoint-every", type=int, default=50_000)
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    record = train(args.env, args.algo, args.timesteps, args.seed, args.n_envs, parse_env_kwargs(args.env_kwargs), args.out,
+                   args.resume, not args.no_progress, args.checkpoint_every, args.conf_file)
+    print(f"{record['env']} {record['algo']} seed {record['seed']}: {record['timesteps']} steps in {record['wall_s']} s "
+          f"-> {args.out or default_run_dir(args.env, args.algo, args.seed)}")
+
+
+if __name__ == "__main__":
+    main()
