@@ -1,0 +1,105 @@
+"""Smoke tests of the training scripts: a few hundred steps each, through the real entry points."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from training import benchmark, evaluate, hyperparams, train
+
+ENV = "mech_envs/IntermediateAxis-v0"
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_ppo_trains_resumes_and_evaluates(tmp_path):
+    out = tmp_path / "ppo"
+    train.main(["--env", ENV, "--algo", "ppo", "--timesteps", "512", "--n-envs", "2", "--out", str(out), "--no-progress"])
+    for name in ("model.zip", "vecnormalize.pkl", "run.json"):
+        assert (out / name).exists(), name
+    train.main(["--env", ENV, "--algo", "ppo", "--timesteps", "1024", "--n-envs", "2", "--out", str(out), "--no-progress", "--resume"])
+    record = json.loads((out / "run.json").read_text())
+    assert record["timesteps"] == 1024 and len(record["segments"]) == 2
+    steps, returns = evaluate.learning_curve(out)
+    assert len(returns) > 0 and steps[-1] <= 1024 and (out / "tb").exists()
+    evaluate.main([str(out), "--episodes", "2"])
+    summary = json.loads((out / "eval.json").read_text())
+    assert set(summary["results"]) == {"trained", "zero", "random", "classical"}
+    assert summary["results"]["classical"]["success_rate"] == 1.0
+    for name in ("report.md", "learning_curve.png", "trajectories.png", "episode.gif"):
+        assert (out / name).stat().st_size > 0, name
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train(tmp_path, algo):
+    out = tmp_path / algo
+    train.main(["--env", "mech_envs/NutationDamping-v0", "--algo", algo, "--timesteps", "300", "--out", str(out), "--no-progress"])
+    assert json.loads((out / "run.json").read_text())["timesteps"] == 300
+
+
+def test_env_kwargs_reach_the_env(tmp_path):
+    assert train.parse_env_kwargs(["max_torque=0.01", "inertia=(0.5, 0.3, 0.25)", "render_mode=rgb_array"]) == {
+        "max_torque": 0.01, "inertia": (0.5, 0.3, 0.25), "render_mode": "rgb_array"}
+    out = tmp_path / "kw"
+    train.main(["--env", ENV, "--timesteps", "256", "--n-envs", "1", "--out", str(out), "--no-progress", "--env-kwargs", "max_torque=0.02"])
+    assert json.loads((out / "run.json").read_text())["env_kwargs"] == {"max_torque": 0.02}
+    with pytest.raises(ValueError, match="key=value"):
+        train.parse_env_kwargs(["max_torque"])
+
+
+def test_sigint_saves_the_model(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen([sys.executable, "-m", "training.train", "--env", ENV, "--timesteps", "1000000", "--n-envs", "2",
+                             "--out", str(out), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 120
+    while not list((out / "monitor").glob("segment0/*.csv")) and time.time() < deadline:
+        time.sleep(0.5)
+    time.sleep(3)
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, output
+    record = json.loads((out / "run.json").read_text())
+    assert record["segments"][-1]["interrupted"] and 0 < record["timesteps"] < 1_000_000
+    assert (out / "model.zip").exists() and "--resume" in output
+
+
+def test_policy_kwargs_are_parsed_not_evaluated():
+    import torch.nn as nn
+
+    assert hyperparams.parse_policy_kwargs("dict(net_arch=[64, 64], activation_fn=nn.Tanh)") == {"net_arch": [64, 64], "activation_fn": nn.Tanh}
+    with pytest.raises(ValueError):
+        hyperparams.parse_policy_kwargs("__import__('os').system('true')")
+    schedule = hyperparams.to_model_kwargs({"learning_rate": "lin_1e-3"})["learning_rate"]
+    assert schedule(1.0) == pytest.approx(1e-3) and schedule(0.5) == pytest.approx(5e-4)
+
+
+def test_every_registered_id_has_hyperparameters():
+    import mech_envs
+
+    for env_id in mech_envs.ENV_IDS:
+        for algo in ("ppo", "sac", "td3"):
+            assert hyperparams.load(algo, env_id)["policy"] == "MlpPolicy"
+
+
+def test_benchmark_dispatches_through_a_local_ray(tmp_path):
+    results_md = tmp_path / "RESULTS.md"
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{benchmark.README_START}\nold\n{benchmark.README_END}\nrest\n")
+    benchmark.main(["--envs", ENV, "--seeds", "0", "1", "--timesteps", "256", "--n-envs", "1", "--episodes", "1", "--num-cpus", "2",
+                    "--out", str(tmp_path / "bench"), "--results", str(results_md)])
+    text = results_md.read_text()
+    assert "mech_envs/IntermediateAxis-v0 | PPO | 256 | 2 |" in text
+    benchmark.update_readme(readme, text)
+    assert "old" not in readme.read_text() and "| PPO | 256 |" in readme.read_text() and readme.read_text().endswith("rest\n")
+
+
+def test_rl_zoo3_trains_on_our_envs_with_our_yaml(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--gym-packages", "mech_envs", "--env", ENV, "--algo", "ppo",
+           "--conf-file", os.path.join(ROOT, "training", "hyperparams", "ppo.yml"), "-n", "512", "-f", str(tmp_path), "--seed", "0"]
+    result = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert list(tmp_path.glob("ppo/mech_envs-IntermediateAxis-v0_1/*.zip"))

@@ -1,0 +1,14 @@
+# TD3 hyperparameters in rl-zoo3's format, keyed by env id.
+default:
+  n_envs: 1
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[256, 256])"
