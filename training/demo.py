@@ -1,10 +1,14 @@
-"""The main job: the intermediate-axis theorem, uncontrolled and held by the classical controller.
+"""The main job: learn to hold a spin about the unstable intermediate axis, and compare.
 
     make demo            # = python -m training.demo --out runs/demo
 
-Rolls out IntermediateAxis-v0 from one seed twice — zero torque, and the saturated PD law — and
-writes to ``--out``: ``spin.png`` (w(t) and the spin angle of both runs), ``tumble.gif`` (the two
-bodies side by side) and ``summary.json`` (returns, episode lengths, worst spin angle).
+1. trains PPO on IntermediateAxis-v0 (``training.train``; a few minutes on 2 CPU cores);
+2. evaluates the agent, zero torque, random torque and the classical saturated PD law on the same
+   seeded episodes (``training.evaluate``): ``report.md``, ``eval.json``, ``learning_curve.png``,
+   ``trajectories.png``, ``episode.gif``;
+3. draws the spin of one episode under the agent, the PD law and no control at all — with the
+   termination switched off, so the uncontrolled tumble shows in full: ``spin.png``, ``tumble.gif``;
+and prints a summary.  ``--timesteps 0`` skips training (baselines only).
 """
 
 from __future__ import annotations
@@ -18,108 +22,90 @@ import gymnasium as gym
 import numpy as np
 
 import mech_envs  # noqa: F401  (registers the ids)
-from mech_envs.controllers import classical_controller
+from training import evaluate
+from training.train import train
 
 ENV_ID = "mech_envs/IntermediateAxis-v0"
+DEMO_TIMESTEPS = 200_000
 
 
-def rollout(policy: str, seed: int, frames: bool, **env_kwargs) -> dict:
-    """One episode; ``policy`` is "zero" or "classical". Records t, w, spin angle, reward, frames."""
+def spin_history(policy, seed: int, frames: bool, **env_kwargs) -> dict:
+    """t, w and the spin angle of one episode, with frames every other step."""
     env = gym.make(ENV_ID, render_mode="rgb_array" if frames else None, **env_kwargs)
-    controller = classical_controller(env)
     obs, info = env.reset(seed=seed)
-    record = {"t": [0.0], "w": [env.unwrapped.state[4:]], "angle": [info["spin_angle"]], "frames": [env.render()] if frames else []}
-    total, steps, done = 0.0, 0, False
+    out = {"t": [0.0], "w": [env.unwrapped.state[4:]], "angle": [info["spin_angle"]], "frames": [env.render()] if frames else []}
+    done, steps = False, 0
     while not done:
-        action = np.zeros(3, dtype=np.float32) if policy == "zero" else controller.predict(obs)[0]
-        obs, reward, terminated, truncated, info = env.step(action)
-        total, steps, done = total + reward, steps + 1, terminated or truncated
-        record["t"].append(steps * env.unwrapped.dt)
-        record["w"].append(env.unwrapped.state[4:])
-        record["angle"].append(info["spin_angle"])
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        steps, done = steps + 1, terminated or truncated
+        out["t"].append(steps * env.unwrapped.dt)
+        out["w"].append(env.unwrapped.state[4:])
+        out["angle"].append(info["spin_angle"])
         if frames and steps % 2 == 0:
-            record["frames"].append(env.render())
-    record.update(episode_return=total, length=steps, terminated=terminated, success=bool(info["is_success"]))
-    return record
+            out["frames"].append(env.render())
+    return out
 
 
-def plot(runs: dict, path: pathlib.Path, max_angle: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
+def plot_spin(runs: dict, path: pathlib.Path, max_angle: float) -> None:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for ax, (name, run) in zip(axes[:2], runs.items()):
+    fig, axes = plt.subplots(len(runs) + 1, 1, figsize=(8, 2.4 * (len(runs) + 1)), sharex=True)
+    for ax, (name, run) in zip(axes, runs.items()):
         w = np.array(run["w"])
         for i, color in enumerate(("tab:red", "tab:green", "tab:blue")):
             ax.plot(run["t"], w[:, i], color=color, label=f"$w_{i + 1}$")
         ax.set_ylabel("rad/s")
-        ax.set_title(name)
-        ax.legend(loc="lower left", ncol=3)
+        ax.set_title(name, fontsize=10)
+        ax.legend(loc="lower left", ncol=3, fontsize=8)
         ax.grid(alpha=0.3)
     for name, run in runs.items():
-        axes[2].plot(run["t"], np.degrees(run["angle"]), label=name)
-    axes[2].axhline(np.degrees(max_angle), color="k", ls="--", lw=1, label="termination angle")
-    axes[2].set_ylabel("angle of w from axis 2 (deg)")
-    axes[2].set_xlabel("t (s)")
-    axes[2].legend()
-    axes[2].grid(alpha=0.3)
+        axes[-1].plot(run["t"], np.degrees(run["angle"]), label=name)
+    axes[-1].axhline(np.degrees(max_angle), color="k", ls="--", lw=1, label="termination angle")
+    axes[-1].set_ylabel("angle of w\nfrom axis 2 (deg)")
+    axes[-1].set_xlabel("t (s)")
+    axes[-1].legend(fontsize=8)
+    axes[-1].grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def write_gif(runs: dict, path: pathlib.Path, fps: int = 15) -> None:
-    from PIL import Image, ImageDraw
-
-    names = list(runs)
-    n = max(len(runs[k]["frames"]) for k in names)
-    images = []
-    for i in range(n):
-        # a run that ended early keeps showing its last frame
-        tiles = [runs[k]["frames"][min(i, len(runs[k]["frames"]) - 1)] for k in names]
-        image = Image.fromarray(np.hstack(tiles))
-        draw = ImageDraw.Draw(image)
-        for j, name in enumerate(names):
-            draw.text((10 + j * tiles[0].shape[1], 10), name, fill=(20, 20, 20))
-        draw.text((10, tiles[0].shape[0] - 20), f"t = {2 * i * 0.1:4.1f} s", fill=(20, 20, 20))
-        images.append(image.convert("P", palette=Image.ADAPTIVE))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-
-
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default="runs/demo", type=pathlib.Path)
+    parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=int, default=20)
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.time()
 
-    # The task's own episodes (terminating at 20 degrees), for the scores...
-    scored = {name: rollout(name, args.seed, frames=False) for name in ("zero", "classical")}
-    # ...and, for the pictures, the same seed with termination switched off so the tumble shows in full.
-    shown = {
-        "uncontrolled (zero torque)": rollout("zero", args.seed, frames=True, max_angle=np.pi),
-        "saturated PD law": rollout("classical", args.seed, frames=True),
-    }
-    plot(shown, args.out / "spin.png", max_angle=gym.make(ENV_ID).unwrapped.max_angle)
-    write_gif(shown, args.out / "tumble.gif")
+    agent_dir = args.out / "agent"
+    if args.timesteps > 0:
+        print(f"[1/3] training PPO on {ENV_ID} for {args.timesteps} steps ...", flush=True)
+        record = train(ENV_ID, "ppo", args.timesteps, args.seed, out=agent_dir, progress_bar=True)
+        print(f"      {record['timesteps']} steps in {record['wall_s']} s", flush=True)
+    print(f"[2/3] evaluating on {args.episodes} seeded episodes ...", flush=True)
+    summary = evaluate.evaluate_run(agent_dir if args.timesteps > 0 else None, ENV_ID, args.episodes, out=args.out)
 
-    summary = {
-        "env": ENV_ID,
-        "seed": args.seed,
-        **{f"{k}_{m}": scored[k][m] for k in scored for m in ("episode_return", "length", "success")},
-        "worst_angle_deg_uncontrolled_30s": float(np.degrees(max(shown["uncontrolled (zero torque)"]["angle"]))),
-        "worst_angle_deg_classical": float(np.degrees(max(shown["saturated PD law"]["angle"]))),
-        "wall_s": round(time.time() - start, 1),
-    }
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"IntermediateAxis-v0, seed {args.seed}: the spin about the intermediate axis of I = (1/2, 1/3, 1/4)")
-    print(f"  uncontrolled : return {summary['zero_episode_return']:7.1f}  (tumbled past 20 deg after {summary['zero_length']} of 300 steps)")
-    print(f"  saturated PD : return {summary['classical_episode_return']:7.1f}  (worst angle {summary['worst_angle_deg_classical']:.2f} deg, held all 300 steps)"
-          if summary["classical_success"] else f"  saturated PD : return {summary['classical_episode_return']:7.1f}")
-    print(f"wrote {args.out}/spin.png, {args.out}/tumble.gif, {args.out}/summary.json in {summary['wall_s']} s")
+    print("[3/3] drawing the spin ...", flush=True)
+    probe = gym.make(ENV_ID)
+    policies = {}
+    if args.timesteps > 0:
+        policies["PPO agent"] = evaluate.trained_policy(agent_dir)[0]
+    policies["saturated PD law"] = evaluate.baseline_policy("classical", probe)
+    policies["uncontrolled (zero torque)"] = evaluate.baseline_policy("zero", probe)
+    shown = {name: spin_history(policy, evaluate.EVAL_SEED, frames=True, max_angle=np.pi) for name, policy in policies.items()}
+    plot_spin(shown, args.out / "spin.png", max_angle=probe.unwrapped.max_angle)
+    evaluate.write_gif({k: v["frames"] for k, v in shown.items()}, args.out / "tumble.gif", 2 * probe.unwrapped.dt)
+
+    wall = time.time() - start
+    (args.out / "summary.json").write_text(json.dumps({**summary, "demo_wall_s": round(wall, 1)}, indent=2))
+    print(f"\n{ENV_ID}: hold the spin of I = (1/2, 1/3, 1/4) about its unstable axis for 30 s")
+    print(f"{'policy':>10} | {'return (of 300)':>16} | held (<5 deg all episode)")
+    for name, r in summary["results"].items():
+        print(f"{name:>10} | {r['return_mean']:7.1f} ± {r['return_std']:5.1f} | {r['success_rate']:.0%}")
+    print(f"\nwrote {args.out}/report.md (plots, video), spin.png, tumble.gif in {wall:.0f} s")
 
 
 if __name__ == "__main__":
