@@ -119,19 +119,47 @@ class MechEnv(gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         action = self.check_action(action)
-        previous = self._state
-        new = self.system.integrate(previous, self.control(action, previous), self.dt, self.substeps)
-        if self.numerically_bad(new):
-            terms = {"numerical_error": True}
-            obs = self._observation(previous)
-            return obs, 0.0, True, False, self._info(previous, terms, True)
-        self._state = new
-        reward, terms = self.reward(previous, new, action)
-        self._memory = self.update_memory(self._memory, new)
-        terminated = bool(self.is_terminal(new, self._memory))
+        state, memory, reward, terminated, bad, terms = self.transition(self._state, self._memory, action)
+        self._state, self._memory = state, memory
+        if bad:  # the step was discarded: no reward terms, the last good state stays
+            return self._observation(state), 0.0, True, False, self._info(state, {}, True, numerical_error=True)
         if self.render_mode == "human":
             self.render()
-        return self._observation(new), float(reward), terminated, False, self._info(new, terms, terminated)
+        return self._observation(state), float(reward), bool(terminated), False, self._info(state, terms, terminated)
+
+    # ----- the batched step core, shared with mech_envs.vector and mech_envs.sb3 --------------
+    def transition(self, state: np.ndarray, memory: dict[str, np.ndarray], action: np.ndarray):
+        """One control step of state(s) ``(..., n)`` under clipped action(s) ``(..., m)``.
+
+        Returns ``(state, memory, reward, terminated, numerical_error, terms)``, all batched over the
+        leading axes.  Where the step left the state numerically bad, that row keeps its previous
+        state and memory, gets reward 0 and ``terminated = numerical_error = True``: no NaN escapes.
+        """
+        new = self.system.integrate(state, self.control(action, state), self.dt, self.substeps)
+        bad = np.asarray(self.numerically_bad(new))
+        any_bad = bool(bad.any())
+        if any_bad:
+            new = np.where(bad[..., None], state, new)
+        reward, terms = self.reward(state, new, action)
+        updated = self.update_memory(memory, new)
+        if any_bad:
+            updated = {k: np.where(_expand(bad, v), memory[k], v) for k, v in updated.items()}
+            reward = np.where(bad, 0.0, reward)
+        terminated = np.asarray(self.is_terminal(new, updated)) | bad
+        return new, updated, reward, terminated, bad, terms
+
+    def batched_info(self, state, memory, start_invariants, terms, terminated, numerical_error) -> dict[str, np.ndarray]:
+        """The step information of state(s) ``(..., n)``, one array per key with the leading axes:
+        ``numerical_error``, ``reward_<term>``, the invariants, their ``<name>_drift`` relative to
+        ``start_invariants`` (the values at reset), then :meth:`task_info`."""
+        info: dict[str, Any] = {"numerical_error": numerical_error}
+        info.update({f"reward_{k}": v for k, v in terms.items()})
+        now = self.system.invariants(state)
+        info.update(now)
+        drift = relative_drift(now, start_invariants, self.system.vector_invariants)
+        info.update({f"{k}_drift": v for k, v in drift.items()})
+        info.update(self.task_info(state, memory, terminated))
+        return info
 
     def check_action(self, action) -> np.ndarray:
         """The action as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""
@@ -147,17 +175,10 @@ class MechEnv(gym.Env):
         space = self.observation_space
         return np.clip(self.observe(state), space.low, space.high).astype(np.float32)
 
-    def _info(self, state: np.ndarray, terms: dict, terminated: bool) -> dict[str, Any]:
-        info: dict[str, Any] = {"numerical_error": bool(terms.pop("numerical_error", False))}
-        info.update({f"reward_{k}": float(v) for k, v in terms.items()})
-        now = self.system.invariants(state)
-        for key, value in now.items():
-            info[key] = value if np.ndim(value) else float(value)
-        drift = relative_drift(now, self._start_invariants, self.system.vector_invariants)
-        info.update({f"{k}_drift": float(v) for k, v in drift.items()})
-        for key, value in self.task_info(state, self._memory, np.asarray(terminated)).items():
-            info[key] = np.asarray(value).item() if np.ndim(value) == 0 else value  # Python float / bool
-        return info
+    def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
+        """:meth:`batched_info` of the one state, scalars as Python floats and bools."""
+        info = self.batched_info(state, self._memory, self._start_invariants, terms, np.asarray(terminated), np.asarray(numerical_error))
+        return {k: (np.asarray(v).item() if np.ndim(v) == 0 else v) for k, v in info.items()}
 
     def render(self):
         if self.render_mode is None:
@@ -179,3 +200,8 @@ class MechEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``mask`` (leading axes) with trailing unit axes to broadcast against ``value``."""
+    return mask.reshape(mask.shape + (1,) * (np.ndim(value) - mask.ndim))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.integrators import rk4
 
@@ -38,12 +39,29 @@ class System:
         return state
 
     def integrate(self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
-        """Advance by ``dt`` in ``substeps`` RK4 steps, control constant; then :meth:`project`."""
+        """Advance by ``dt`` in ``substeps`` RK4 steps, control constant; then :meth:`project`.
+
+        Uses the system's compiled :meth:`fast_integrator` where it has one (and
+        :data:`mech_envs.fast.ENABLED`), else :meth:`integrate_reference`; the two agree to ~1e-15
+        relative (tests/test_fast.py holds them to 1e-12).
+        """
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt!r}")
         if substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        fast = self.fast_integrator() if fast_path.ENABLED else None
+        if fast is not None:
+            return fast(state, control, dt, substeps)
+        return self.integrate_reference(state, control, dt, substeps)
+
+    def integrate_reference(self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+        """The pure-numpy path: :func:`~mech_envs.integrators.rk4` over :meth:`derivative`, then :meth:`project`."""
         return self.project(rk4(self.derivative, state, control, dt, substeps))
+
+    def fast_integrator(self):
+        """Optional plug-in: a compiled ``(state, control, dt, substeps) -> state`` doing exactly what
+        :meth:`integrate_reference` does (batched over leading axes), or None (the default)."""
+        return None
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Total mechanical energy (...,)."""

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import rotations, validation
 from mech_envs.systems.base import System
+from mech_envs.systems.rigid_body_fast import integrate_rows
 
 
 class RigidBody(System):
@@ -75,6 +77,17 @@ class RigidBody(System):
     def project(self, state: np.ndarray) -> np.ndarray:
         """Renormalise the quaternion (once per control step)."""
         return np.concatenate([rotations.normalize(state[..., :4]), state[..., 4:]], axis=-1)
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.rigid_body_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        out = np.empty_like(rows)
+        i1, i2, i3 = self.inertia
+        integrate_rows(rows, controls, i1, i2, i3, self.mgR, self.torque_frame == "inertial", float(dt), int(substeps), out)
+        return out.reshape(lead + (7,))
 
     @staticmethod
     def vertical_in_body(q: np.ndarray) -> np.ndarray:

@@ -1,0 +1,48 @@
+"""The optional compiled fast path: numba kernels that systems plug in through ``System.fast_integrator``.
+
+Why: a control step is ``substeps`` RK4 steps, each four derivative evaluations of a dozen small numpy
+operations, and numpy's per-call overhead (~0.5-20 µs, np.cross the worst) on 7-element arrays
+dominates a single env: the reference path costs ~1 ms a step.  A compiled kernel loops over the
+rows and the substeps in machine code instead.  The kernels are compiled on first use and cached on
+disk (``cache=True``, in ``__pycache__``), so only the first process on a machine pays the compile.
+
+The pure-numpy ``System.integrate_reference`` stays the reference implementation: tests/test_fast.py
+holds every kernel to it at 1e-12.  Set ``MECH_ENVS_FAST=0`` (or :data:`ENABLED` = False) to run the
+reference path everywhere; without numba installed the reference path is used.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+try:
+    import numba
+except ImportError:  # numba is optional: everything works, slower, on the reference path
+    numba = None
+
+#: use the compiled kernels where a system has one
+ENABLED: bool = numba is not None and os.environ.get("MECH_ENVS_FAST", "1") not in ("0", "false", "False")
+
+
+def njit(function):
+    """``numba.njit(cache=True)``: compiled on first call, cached on disk for later processes."""
+    if numba is None:
+        return function
+    return numba.njit(cache=True, nogil=True)(function)
+
+
+def as_rows(state: np.ndarray, control: np.ndarray, control_dim: int):
+    """State(s) ``(..., n)`` and control(s) ``(..., m)`` as C-contiguous float64 ``(B, n)``, ``(B, m)``
+    (leading axes broadcast), plus the leading shape to restore."""
+    state = np.asarray(state, dtype=np.float64)
+    control = np.asarray(control, dtype=np.float64)
+    lead = np.broadcast_shapes(state.shape[:-1], control.shape[:-1])
+    if state.shape[:-1] != lead:
+        state = np.broadcast_to(state, lead + state.shape[-1:])
+    if control.shape[:-1] != lead or control.shape[-1] != control_dim:
+        control = np.broadcast_to(control, lead + (control_dim,))
+    rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
+    controls = np.ascontiguousarray(control).reshape(-1, control_dim)
+    return rows, controls, lead
