@@ -10,6 +10,13 @@
 from mech_envs.registration import ENV_IDS, register_envs
 
 __version__ = "0.1.0"
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "register_envs", "make_sb3_vec_env"]
+
+
+def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, **env_kwargs):
+    """SB3 ``VecEnv`` of ``n_envs`` batched sub-envs of ``env_id``; see :func:`mech_envs.sb3.make_sb3_vec_env`."""
+    from mech_envs.sb3 import make_sb3_vec_env as make  # SB3 is an optional extra: import it on use
+
+    return make(env_id, n_envs, seed=seed, **env_kwargs)
 
 register_envs()

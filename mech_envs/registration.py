@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from mech_envs.vector import vector_entry_point
+
 # id -> (entry point, max_episode_steps)
 _ENVS: dict[str, tuple[str, int]] = {
     "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.rigid_body:IntermediateAxisEnv", 300),
@@ -18,4 +20,4 @@ def register_envs() -> None:
     """Register every id (idempotent: ids already registered are left alone)."""
     for env_id, (entry_point, steps) in _ENVS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps, vector_entry_point=vector_entry_point(entry_point))

@@ -1,0 +1,300 @@
+"""Natively batched vector envs for every mech_envs id, generic over the :class:`MechEnv` task hooks.
+
+One task instance is built with the env's keyword arguments; its batched hooks (``control``,
+``reward``, ``update_memory``, ``is_terminal``, ``observe``, ``task_info``) and its system's
+``integrate`` are called on ``(B, n)`` arrays through :meth:`MechEnv.transition` and
+:meth:`MechEnv.batched_info` — the very code the single env runs on ``(n,)``.  No equation or
+reward exists a second time here: this module only keeps the per-row episode bookkeeping
+(state, memory, invariants at reset, step counter, random generator).
+
+:class:`BatchedEpisodes` is that bookkeeping, shared by :class:`MechVectorEnv` (Gymnasium,
+next-step autoreset) and :class:`mech_envs.sb3.MechSB3VecEnv` (SB3, same-step autoreset).
+
+    >>> import gymnasium as gym, mech_envs
+    >>> envs = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=8)
+    >>> obs, info = envs.reset(seed=0)
+    >>> obs.shape, info["energy"].shape
+    ((8, 3), (8,))
+    >>> obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample() * 0)
+    >>> reward.shape, terminated.dtype, bool(info["_reward_alignment"].all())
+    ((8,), dtype('bool'), True)
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.registration import load_env_creator
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from mech_envs import validation
+from mech_envs.envs.base import MechEnv
+
+
+def make_task(task: type[MechEnv] | str, env_kwargs: dict[str, Any]) -> MechEnv:
+    """One task instance (its ``render_mode`` left None: the vector env draws frames itself)."""
+    cls = load_env_creator(task) if isinstance(task, str) else task
+    if not (isinstance(cls, type) and issubclass(cls, MechEnv)):
+        raise ValueError(f"task must be a MechEnv subclass or its entry point, got {task!r}")
+    return cls(**env_kwargs)
+
+
+class BatchedEpisodes:
+    """The episodes of ``num_envs`` sub-envs of one task, as arrays with one row per sub-env.
+
+    Row ``i`` has its own ``numpy.random.Generator``; seeding row ``i`` with ``s`` makes it
+    draw exactly what a single env does after ``reset(seed=s)``.  ``max_episode_steps`` (None: no
+    limit) truncates as Gymnasium's ``TimeLimit`` does: after that many steps, whether or not the
+    step also terminated.
+    """
+
+    def __init__(self, task: MechEnv, num_envs: int, max_episode_steps: int | None):
+        self.task = task
+        self.num_envs = validation.integer_at_least("num_envs", num_envs, 1)
+        self.max_episode_steps = None if max_episode_steps is None else validation.integer_at_least("max_episode_steps", max_episode_steps, 1)
+        n = task.system.state_dim
+        self.states = np.zeros((self.num_envs, n))
+        self.memory: dict[str, np.ndarray] = {}
+        self.start_invariants: dict[str, np.ndarray] = {}
+        self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self.rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self.started = False
+        self._all = np.arange(self.num_envs)
+
+    # ----- reset ---------------------------------------------------------------------------
+    def seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        """Per-row seeds: ``seed + i`` for an int, the list itself, or all None."""
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seed = list(seed)
+        if len(seed) != self.num_envs:
+            raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seed)}")
+        return seed
+
+    def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None, states=None) -> None:
+        """Start new episodes in ``rows``: sampled with each row's generator (reseeded where its seed
+        is not None, as ``Env.reset(seed=...)`` does), or at ``states[j]`` where that is not None
+        (validated, as ``options={"state": ...}``)."""
+        rows = np.asarray(rows, dtype=np.intp)
+        if rows.size == 0:
+            return
+        task = self.task
+        if states is not None and len(states) != rows.size:
+            raise ValueError(f'options["state"] must hold {rows.size} states, got {len(states)}')
+        new = np.empty((rows.size, task.system.state_dim))
+        for j, row in enumerate(rows.tolist()):
+            seed = None if seeds is None else seeds[j]
+            if seed is not None or self.rngs[row] is None:
+                self.rngs[row], _ = seeding.np_random(seed)
+            given = None if states is None else states[j]
+            new[j] = task.sample_state(self.rngs[row]) if given is None else task.system.validate_state(given)
+        memory, invariants = task.initial_memory(new), task.system.invariants(new)
+        if not self.started:
+            if not np.array_equal(rows, self._all):
+                raise RuntimeError("the first reset must reset every sub-env")
+            self.states = new
+            self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}
+            self.start_invariants = {k: self._rows(v, copy=True) for k, v in invariants.items()}
+            self.started = True
+        else:
+            self.states[rows] = new
+            self.memory = {k: v.copy() for k, v in self.memory.items()}
+            for k, v in memory.items():
+                self.memory[k][rows] = v
+            for k, v in invariants.items():
+                self.start_invariants[k][rows] = v
+        self.elapsed[rows] = 0
+
+    # ----- step ----------------------------------------------------------------------------
+    def check_actions(self, actions) -> np.ndarray:
+        """Actions ``(B, m)`` as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""
+        a = np.asarray(actions, dtype=np.float64)
+        shape = (self.num_envs, self.task.action_dim)
+        if a.shape != shape:
+            raise ValueError(f"actions must have shape {shape}, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions must be finite, got NaN or inf in rows " f"{np.flatnonzero(~np.all(np.isfinite(a), axis=-1)).tolist()[:10]}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, actions: np.ndarray):
+        """Advance every row by one control step (clipped ``actions``): ``(reward, terminated,
+        truncated, numerical_error, terms)``; the states and memory are updated in place."""
+        if not self.started:
+            raise RuntimeError("call reset() before step()")
+        self.states, self.memory, reward, terminated, bad, terms = self.task.transition(self.states, self.memory, actions)
+        self.elapsed += 1
+        if self.max_episode_steps is None:
+            truncated = np.zeros(self.num_envs, dtype=bool)
+        else:
+            truncated = self.elapsed >= self.max_episode_steps
+        return self._rows(reward).astype(np.float64), self._rows(terminated).astype(bool), truncated, self._rows(bad).astype(bool), terms
+
+    def observations(self) -> np.ndarray:
+        return self.task._observation(self.states)
+
+    def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first."""
+        if rows is None:
+            info = self.task.batched_info(self.states, self.memory, self.start_invariants, terms, terminated, numerical_error)
+            return {k: self._rows(v) for k, v in info.items()}
+        memory = {k: v[rows] for k, v in self.memory.items()}
+        start = {k: v[rows] for k, v in self.start_invariants.items()}
+        info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
+        return {k: self._rows(v, n=rows.size) for k, v in info.items()}
+
+    def _rows(self, value, copy: bool = False, n: int | None = None) -> np.ndarray:
+        """A hook's value as an array with the batch axis (of ``n`` rows, default all) first."""
+        n = self.num_envs if n is None else n
+        value = np.asarray(value)
+        if value.shape[:1] != (n,):
+            value = np.broadcast_to(value, (n,) + value.shape)
+        return np.array(value) if copy else value
+
+
+class MechVectorEnv(VectorEnv):
+    """``num_envs`` copies of a mech_envs task stepped as one batch (Gymnasium ``VectorEnv``).
+
+    Registered as the ``vector_entry_point`` of every id: ``gym.make_vec(id, num_envs=N)`` builds
+    one.  Semantics are those of ``SyncVectorEnv`` over ``gym.make(id)`` with next-step autoreset:
+    a sub-env that terminated or truncated is reset by the following ``step`` (its action ignored,
+    reward 0, both flags False, the reset's info).  ``reset(seed=s)`` seeds sub-env ``i`` with
+    ``s + i``, so it replays ``gym.make(id).reset(seed=s + i)`` bit for bit.
+
+    ``info`` follows Gymnasium's vector convention: ``info[key]`` has the batch axis first and
+    ``info["_" + key]`` marks the sub-envs that have the key (the reward terms are absent in a
+    sub-env that was just reset or whose step failed numerically).
+
+    Args:
+        task: the :class:`MechEnv` subclass or its entry point (``"module:Class"``).
+        num_envs: number of sub-envs B.
+        max_episode_steps: truncation limit (the spec's, passed by ``gym.make_vec``); None: none.
+        render_mode: ``"rgb_array"`` (a tuple of the first ``render_envs`` frames) or ``"human"``
+            (those frames side by side in a window).
+        render_envs: how many of the first sub-envs :meth:`render` draws.
+        **env_kwargs: the task's constructor arguments (inertia, dt, substeps, ...).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, task: type[MechEnv] | str, num_envs: int = 1, max_episode_steps: int | None = None,
+                 render_mode: str | None = None, render_envs: int = 1, **env_kwargs):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.task = make_task(task, env_kwargs)
+        self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
+        self.num_envs = self.episodes.num_envs
+        self.render_mode = render_mode
+        self.render_envs = min(validation.integer_at_least("render_envs", render_envs, 1), self.num_envs)
+        self.metadata = {**self.metadata, "render_fps": self.task.metadata.get("render_fps", 30)}
+        self.single_observation_space = self.task.observation_space
+        self.single_action_space = self.task.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._window = None
+
+    @property
+    def system(self):
+        """The physics shared by all sub-envs."""
+        return self.task.system
+
+    @property
+    def states(self) -> np.ndarray:
+        """A float64 copy of the physical states, shape ``(B, n)``."""
+        return self.episodes.states.copy()
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Reset all sub-envs, or those of ``options["reset_mask"]``; ``options["state"]`` (B, n) or
+        (rows, n) starts them at given states."""
+        options = dict(options or {})
+        seeds = self.episodes.seeds(seed)
+        if isinstance(seed, (int, np.integer)):
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            rows = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != bool:
+                raise ValueError(f'options["reset_mask"] must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}')
+            if not self.episodes.started and not mask.all():
+                raise ValueError('the first reset must reset every sub-env: no options["reset_mask"]')
+            rows = np.flatnonzero(mask)
+        self.episodes.reset_rows(rows, [seeds[r] for r in rows], options.pop("state", None))
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; known: state, reset_mask")
+        self._autoreset[rows] = False
+        info = self.episodes.info({}, np.zeros(self.num_envs, dtype=bool), np.zeros(self.num_envs, dtype=bool))
+        if self.render_mode == "human":
+            self.render()
+        return self.episodes.observations(), self._vector_info(info, {})
+
+    def step(self, actions):
+        episodes = self.episodes
+        actions = episodes.check_actions(actions)
+        reward, terminated, truncated, bad, terms = episodes.step(actions)
+        resetting = self._autoreset
+        if resetting.any():  # next-step autoreset: these rows begin a new episode instead of stepping
+            rows = np.flatnonzero(resetting)
+            episodes.reset_rows(rows)
+            reward[rows], terminated[rows], truncated[rows], bad[rows] = 0.0, False, False, False
+        self._autoreset = terminated | truncated
+        info = episodes.info(terms, terminated, bad)
+        if self.render_mode == "human":
+            self.render()
+        return episodes.observations(), reward, terminated, truncated, self._vector_info(info, terms, ~(resetting | bad))
+
+    def _vector_info(self, info: dict[str, np.ndarray], terms: dict, term_mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        every = np.ones(self.num_envs, dtype=bool)
+        for key, value in info.items():
+            mask = term_mask if key.startswith("reward_") and key[len("reward_"):] in terms else every
+            if mask is not every and not mask.all():
+                value = np.where(mask.reshape(mask.shape + (1,) * (value.ndim - 1)), value, np.zeros_like(value))
+            out[key], out["_" + key] = value, mask.copy()
+        return out
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human"')
+            return None
+        if not self.episodes.started:
+            raise RuntimeError("call reset() before render()")
+        frames = tuple(self.task.render_frame(s) for s in self.episodes.states[: self.render_envs])
+        if self.render_mode == "rgb_array":
+            return frames
+        tiled = np.concatenate(frames, axis=1)
+        if self._window is None:
+            from mech_envs.render.canvas import Window
+
+            self._window = Window(f"{type(self.task).__name__} x {self.num_envs}", tiled.shape[1], tiled.shape[0], self.metadata["render_fps"])
+        self._window.show(tiled)
+        return None
+
+    def close_extras(self, **kwargs):
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+
+def vector_entry_point(task: str):
+    """The ``vector_entry_point`` registered for the task entry point ``task`` (a picklable callable
+    taking ``num_envs``, ``max_episode_steps`` and the env kwargs, as ``gym.make_vec`` calls it)."""
+    return _VectorEntryPoint(task)
+
+
+class _VectorEntryPoint:
+    def __init__(self, task: str):
+        self.task = task
+
+    def __call__(self, num_envs: int = 1, **kwargs) -> MechVectorEnv:
+        return MechVectorEnv(self.task, num_envs=num_envs, **kwargs)
+
+    def __repr__(self):
+        return f"mech_envs.vector.vector_entry_point({self.task!r})"

@@ -1,0 +1,65 @@
+"""The compiled fast path (mech_envs.fast plug-ins) against the pure-numpy reference path, to 1e-12."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mech_envs
+from mech_envs import fast, rotations
+from mech_envs.systems.rigid_body import RigidBody
+
+pytestmark = pytest.mark.skipif(fast.numba is None, reason="numba is not installed")
+
+RIGID_BODIES = {
+    "free triaxial, body torque": (RigidBody((0.5, 1 / 3, 0.25)), 0.1),
+    "heavy symmetric top, inertial torque": (RigidBody((5.5625e-5, 5.5625e-5, 3.125e-5), 0.1, 0.02, 9.81, "inertial"), 0.005),
+    "heavy asymmetric body, body torque": (RigidBody((0.3, 0.4, 0.5), 2.0, -0.1, 9.81), 0.01),
+}
+
+
+def random_rigid_states(rng, count, rate):
+    return np.concatenate([rotations.random(rng, count), rng.normal(0.0, rate, (count, 3))], axis=-1)
+
+
+@pytest.mark.parametrize("name", RIGID_BODIES)
+def test_rigid_body_kernel_matches_reference(name):
+    system, dt = RIGID_BODIES[name]
+    rng = np.random.default_rng(0)
+    rate = 200.0 if system.mgR and system.symmetric else 3.0
+    states = random_rigid_states(rng, 256, rate)
+    controls = rng.normal(0.0, 0.05, (256, 3))
+    assert system.fast_integrator() is not None
+    for substeps in (1, 10):
+        fast_out = system.integrate(states, controls, dt, substeps)
+        reference = system.integrate_reference(states, controls, dt, substeps)
+        np.testing.assert_allclose(fast_out, reference, rtol=1e-12, atol=1e-12 * rate)
+    # one state, and one control broadcast over a batch, through the same kernel
+    np.testing.assert_allclose(system.integrate(states[3], controls[3], dt, 10), system.integrate_reference(states[3], controls[3], dt, 10), rtol=1e-12, atol=1e-12 * rate)
+    np.testing.assert_allclose(system.integrate(states[:5], controls[0], dt, 10), system.integrate_reference(states[:5], controls[0], dt, 10), rtol=1e-12, atol=1e-12 * rate)
+
+
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_every_fast_system_matches_reference_on_its_task(env_id):
+    """Generic over ids: wherever a system has a kernel, a rollout of its task agrees with the reference."""
+    env = gym.make(env_id).unwrapped
+    system = env.system
+    if system.fast_integrator() is None:
+        pytest.skip(f"{type(system).__name__} has no fast path")
+    states = np.stack([env.reset(seed=s)[0] is not None and env.state for s in range(8)])
+    rng = np.random.default_rng(1)
+    scale = max(float(np.abs(states).max()), 1.0)
+    a = b = states
+    for _ in range(20):
+        actions = rng.uniform(-1, 1, (8, env.action_dim))
+        controls = env.control(actions, a)
+        a = system.integrate(a, controls, env.dt, env.substeps)
+        b = system.integrate_reference(b, controls, env.dt, env.substeps)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale)
+
+
+def test_disabling_the_fast_path_uses_the_reference(monkeypatch):
+    system, dt = RIGID_BODIES["free triaxial, body torque"]
+    monkeypatch.setattr(system, "integrate_reference", lambda *args: "reference")
+    assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) is not "reference"  # noqa: F632
+    monkeypatch.setattr(fast, "ENABLED", False)
+    assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) == "reference"

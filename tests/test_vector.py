@@ -1,0 +1,190 @@
+"""The batched envs against the single env they batch: mech_envs.vector (Gymnasium) and mech_envs.sb3."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import mech_envs
+from mech_envs.vector import MechVectorEnv
+
+IDS = mech_envs.ENV_IDS
+# extra kwargs that make episodes terminate (not only truncate) within a short test
+TERMINATING = {"mech_envs/IntermediateAxis-v0": {"perturbation": 0.1, "max_angle": 0.15}}
+CASES = [(env_id, {}) for env_id in IDS] + list(TERMINATING.items())
+
+
+def random_actions(space, steps, num_envs, seed=0):
+    rng = np.random.default_rng(seed)
+    # some actions outside [-1, 1] so that clipping is compared too
+    return rng.uniform(-1.5, 1.5, (steps, num_envs) + space.shape).astype(np.float32)
+
+
+def assert_info_row(vector_info, i, single_info):
+    for key, value in single_info.items():
+        assert vector_info["_" + key][i], key
+        np.testing.assert_allclose(vector_info[key][i], value, rtol=1e-12, atol=1e-300, err_msg=key)
+    for key in vector_info:
+        if not key.startswith("_") and vector_info["_" + key][i]:
+            assert key in single_info, key
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_registered_as_vector_entry_point(env_id):
+    assert gym.spec(env_id).vector_entry_point is not None
+    envs = gym.make_vec(env_id, num_envs=2)
+    assert isinstance(envs, MechVectorEnv)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    assert envs.episodes.max_episode_steps == gym.spec(env_id).max_episode_steps
+    assert envs.single_observation_space == gym.make(env_id).observation_space
+
+
+@pytest.mark.parametrize("env_id, kwargs", CASES)
+def test_vector_env_replays_single_envs(env_id, kwargs):
+    """Same seeds and actions: identical observations, rewards and flags, across episode ends."""
+    n, steps, limit, seed = 3, 40, 9, 11
+    envs = gym.make_vec(env_id, num_envs=n, max_episode_steps=limit, **kwargs)
+    singles = [gym.make(env_id, max_episode_steps=limit, **kwargs) for _ in range(n)]
+    obs, info = envs.reset(seed=seed)
+    for i, env in enumerate(singles):
+        o, inf = env.reset(seed=seed + i)
+        np.testing.assert_array_equal(obs[i], o)
+        assert_info_row(info, i, inf)
+    done = np.zeros(n, dtype=bool)
+    ends = terminations = 0
+    for actions in random_actions(envs.single_action_space, steps, n):
+        obs, reward, terminated, truncated, info = envs.step(actions)
+        for i, env in enumerate(singles):
+            if done[i]:  # next-step autoreset: this step resets the sub-env
+                o, inf = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, inf = env.step(actions[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert reward[i] == r and terminated[i] == te and truncated[i] == tr
+            np.testing.assert_allclose(envs.episodes.states[i], env.unwrapped.state, rtol=0, atol=1e-12)
+            assert_info_row(info, i, inf)
+        done = terminated | truncated
+        ends += int(done.sum())
+        terminations += int(terminated.sum())
+    assert ends >= n  # the comparison went through episode ends
+    if kwargs:  # ... and through terminations, not only truncations
+        assert terminations > 0
+
+
+def test_seeds_reset_mask_and_given_states():
+    env_id = IDS[0]
+    envs = gym.make_vec(env_id, num_envs=3)
+    obs, _ = envs.reset(seed=[5, None, 7])
+    np.testing.assert_array_equal(obs[0], gym.make(env_id).reset(seed=5)[0])
+    np.testing.assert_array_equal(obs[2], gym.make(env_id).reset(seed=7)[0])
+    before = envs.states
+    obs, _ = envs.reset(seed=[None, 3, None], options={"reset_mask": np.array([False, True, False])})
+    np.testing.assert_array_equal(envs.states[[0, 2]], before[[0, 2]])
+    np.testing.assert_array_equal(obs[1], gym.make(env_id).reset(seed=3)[0])
+    envs.reset(options={"state": before})
+    np.testing.assert_array_equal(envs.states, before)
+    with pytest.raises(ValueError, match="state"):
+        envs.reset(options={"state": before[:, :-1]})
+    with pytest.raises(ValueError, match="seed"):
+        envs.reset(seed=[1, 2])
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_bad_actions_raise(env_id):
+    envs = gym.make_vec(env_id, num_envs=2)
+    envs.reset(seed=0)
+    shape = envs.action_space.shape
+    with pytest.raises(ValueError, match="finite"):
+        envs.step(np.full(shape, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        envs.step(np.zeros((3,) + shape[1:]))
+    with pytest.raises(ValueError, match="render_mode"):
+        gym.make_vec(env_id, num_envs=2, render_mode="ascii")
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_numerical_trouble_is_per_row(env_id, monkeypatch):
+    envs = gym.make_vec(env_id, num_envs=3)
+    obs0, _ = envs.reset(seed=0)
+    system = envs.system
+    good = system.integrate
+
+    def nan_in_row_1(s, u, dt, n):
+        out = good(s, u, dt, n)
+        out[1] = np.nan
+        return out
+
+    monkeypatch.setattr(system, "integrate", nan_in_row_1)
+    obs, reward, terminated, truncated, info = envs.step(np.zeros(envs.action_space.shape))
+    assert terminated.tolist() == [False, True, False] and info["numerical_error"].tolist() == [False, True, False]
+    assert np.all(np.isfinite(obs)) and reward[1] == 0.0
+    np.testing.assert_array_equal(obs[1], obs0[1])
+    reward_keys = [k for k in info if k.startswith("reward_")]
+    assert reward_keys and all(info["_" + k].tolist() == [True, False, True] for k in reward_keys)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_render_first_sub_envs(env_id):
+    envs = gym.make_vec(env_id, num_envs=4, render_mode="rgb_array", render_envs=2)
+    envs.reset(seed=0)
+    frames = envs.render()
+    assert len(frames) == 2 and all(f.dtype == np.uint8 and f.ndim == 3 for f in frames)
+    np.testing.assert_array_equal(frames[0], gym.make(env_id).unwrapped.render_frame(envs.states[0]))
+
+
+# ----- the SB3 adapter ----------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id, kwargs", CASES)
+def test_sb3_adapter_matches_dummy_vec_env(env_id, kwargs):
+    n, steps, limit, seed = 3, 30, 8, 4
+    ours = mech_envs.make_sb3_vec_env(env_id, n, seed=seed, max_episode_steps=limit, **kwargs)
+    theirs = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=limit, **kwargs)] * n)
+    theirs.seed(seed)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    ends = terminations = 0
+    for step, actions in enumerate(random_actions(ours.action_space, steps, n, seed=1)):
+        o1, r1, d1, i1 = ours.step(actions)
+        o2, r2, d2, i2 = theirs.step(actions)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        assert r1.dtype == r2.dtype and d1.dtype == d2.dtype
+        np.testing.assert_array_equal(d1, d2)
+        for a, b in zip(i1, i2):
+            assert a.keys() == b.keys(), (step, set(a) ^ set(b))
+            for key in b:
+                np.testing.assert_allclose(a[key], b[key], rtol=1e-12, err_msg=key)
+                assert type(a[key]) is type(b[key]), key
+        for a, b in zip(ours.reset_infos, theirs.reset_infos):
+            assert a.keys() == b.keys()
+        ends += int(d1.sum())
+        terminations += sum(not info["TimeLimit.truncated"] for info, d in zip(i1, d1) if d)
+    assert ends >= n
+    if kwargs:
+        assert terminations > 0
+
+
+def test_sb3_attributes_and_methods():
+    venv = mech_envs.make_sb3_vec_env("mech_envs/IntermediateAxis-v0", 3, seed=0)
+    assert venv.get_attr("spin_rate") == [1.0, 1.0, 1.0] and venv.get_attr("dt", indices=[1]) == [0.1]
+    venv.set_attr("action_cost", 0.5)
+    assert venv.get_attr("action_cost") == [0.5] * 3
+    with pytest.raises(ValueError, match="set_attr"):
+        venv.set_attr("action_cost", 0.1, indices=[0])
+    assert venv.env_method("observe", np.zeros(7), indices=[0, 2])[1].shape == (3,)
+    assert venv.env_is_wrapped(gym.Wrapper) == [False] * 3
+    assert venv.seed(3) == [3, 4, 5]
+    np.testing.assert_array_equal(venv.reset()[1], gym.make("mech_envs/IntermediateAxis-v0").reset(seed=4)[0])
+
+
+@pytest.mark.parametrize("algo", ["PPO", "SAC"])
+def test_sb3_algorithms_run_on_the_adapter(algo):
+    import stable_baselines3 as sb3
+
+    venv = mech_envs.make_sb3_vec_env("mech_envs/NutationDamping-v0", 4, seed=0, monitor=True, max_episode_steps=50)
+    if algo == "PPO":
+        model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    else:  # one gradient step per 4 env-steps collected
+        model = sb3.SAC("MlpPolicy", venv, learning_starts=100, batch_size=32, seed=0, device="cpu")
+    model.learn(total_timesteps=300)
+    assert model.num_timesteps >= 300
+    assert len(model.ep_info_buffer) > 0  # episodes ended, and VecMonitor reported them
