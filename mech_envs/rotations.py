@@ -10,10 +10,20 @@ import numpy as np
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` on the last axis; written out because ``np.cross`` costs ~3x more on small arrays."""
-    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
-    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
+    """``a x b`` over the last axis (..., 3): the arithmetic of ``np.cross`` (same bits), without its
+    ~15 µs of argument handling, which dominated small-array steps."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast(a, b).shape, dtype=np.result_type(a, b))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)`` (same bits), cheaper."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -38,7 +48,7 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 def normalize(q: np.ndarray) -> np.ndarray:
     """Project onto the unit sphere (removes the integrator's slow drift of |q|)."""
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / norm(q)[..., None]
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:

@@ -178,7 +178,7 @@ class MechEnv(gym.Env):
     def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
         """:meth:`batched_info` of the one state, scalars as Python floats and bools."""
         info = self.batched_info(state, self._memory, self._start_invariants, terms, np.asarray(terminated), np.asarray(numerical_error))
-        return {k: (np.asarray(v).item() if np.ndim(v) == 0 else v) for k, v in info.items()}
+        return {k: _scalar(v) for k, v in info.items()}
 
     def render(self):
         if self.render_mode is None:
@@ -200,6 +200,13 @@ class MechEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _scalar(value):
+    """A 0-d array or numpy scalar as the Python float/bool/int it holds; arrays unchanged."""
+    if isinstance(value, np.ndarray):
+        return value.item() if value.ndim == 0 else value
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ from mech_envs.systems.rigid_body import RigidBody
 
 def spin_angle(w: np.ndarray, axis: int) -> np.ndarray:
     """Angle (rad) between the angular velocity and body axis ``+axis``; a flipped spin is π."""
-    norm = np.linalg.norm(w, axis=-1)
+    norm = rotations.norm(w)
     cos = np.divide(w[..., axis], norm, out=np.ones_like(norm), where=norm > 0)
     return np.arccos(np.clip(cos, -1.0, 1.0))
 

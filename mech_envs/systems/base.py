@@ -92,6 +92,6 @@ def relative_drift(
         x0 = np.asarray(x0)
         dx = np.asarray(now[key]) - x0
         if key in vector_keys:
-            dx, x0 = np.linalg.norm(dx, axis=-1), np.linalg.norm(x0, axis=-1)
+            dx, x0 = np.sqrt(np.add.reduce(dx * dx, axis=-1)), np.sqrt(np.add.reduce(x0 * x0, axis=-1))  # norms, as np.linalg.norm
         out[key] = np.abs(dx) / np.maximum(np.abs(x0), floor)
     return out

@@ -1,0 +1,260 @@
+"""Throughput of every mech_envs id, as ratios to Gymnasium's CartPole-v1 measured in the same run.
+
+For every registered id (default dt and substeps, random actions in [-1, 1], episodes reset as they
+end): single-env steps/s through ``gym.make`` (all its wrappers), the native vector env
+(``vector_entry_point``) at N = 1024 and 4096, Gymnasium's ``SyncVectorEnv`` at N = 1024, and the
+resident memory of a vector env of N = 65,536 (a fresh process each).  Each figure is the median
+of ``--repeats`` timed runs; the anchors (CartPole-v1 through ``gym.make`` and its own
+``CartPoleVectorEnv``) are timed in every round, interleaved with ours, and each ratio is the
+median of the per-round ratios, so that load from other processes hits both sides alike.
+
+    python benchmarks/throughput.py                      # the table (make bench)
+    python benchmarks/throughput.py --markdown BENCHMARKS.md
+    python benchmarks/throughput.py --quick              # a smoke run: few repeats, short timings
+
+Timings are not tests: nothing here fails; the target column only reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import gymnasium as gym  # noqa: E402
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mech_envs  # noqa: E402
+from mech_envs import fast  # noqa: E402
+
+ANCHOR = "CartPole-v1"
+# the issue's vector targets, as a fraction of CartPole's vector env at N = 4096
+VECTOR_TARGET = {"ThreeBody": 0.03}
+VECTOR_TARGET_DEFAULT = 0.10
+
+
+def vector_target(env_id: str) -> float:
+    return next((v for k, v in VECTOR_TARGET.items() if k in env_id), VECTOR_TARGET_DEFAULT)
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{model}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}; Python {platform.python_version()}, "
+            f"numpy {np.__version__}, gymnasium {gym.__version__}, numba {numba.__version__}")
+
+
+def actions_for(space, count: int, seed: int = 0) -> list[np.ndarray]:
+    space.seed(seed)
+    return [space.sample() for _ in range(count)]
+
+
+def time_single(env_id: str, seconds: float) -> float:
+    """Steps/s of one env through gym.make (TimeLimit, OrderEnforcing, PassiveEnvChecker)."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = actions_for(env.action_space, 256)
+    steps, start = 0, time.perf_counter()
+    while True:
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+        steps += len(actions)
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps / elapsed
+
+
+def time_vector(env_id: str, num_envs: int, seconds: float, mode: str = "vector_entry_point", min_steps: int = 3) -> float:
+    """Env-steps/s (num_envs x steps / s) of a vector env; autoreset handles episode ends."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+    envs.reset(seed=0)
+    actions = actions_for(envs.action_space, 8)
+    envs.step(actions[0])  # first call outside the timing (lazy allocations)
+    steps, start = 0, time.perf_counter()
+    while True:
+        envs.step(actions[steps % len(actions)])
+        steps += 1
+        elapsed = time.perf_counter() - start
+        if steps >= min_steps and elapsed >= seconds:
+            envs.close()
+            return num_envs * steps / elapsed
+
+
+MEMORY_SCRIPT = """
+import resource, sys, time
+import gymnasium as gym, numpy as np, mech_envs
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+envs = gym.make_vec(sys.argv[1], num_envs=int(sys.argv[2]))
+envs.reset(seed=0)
+envs.action_space.seed(0)
+start = time.perf_counter()
+for _ in range(5):
+    envs.step(envs.action_space.sample())
+rate = 5 * int(sys.argv[2]) / (time.perf_counter() - start)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, before, rate)
+"""
+
+
+def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
+    """Peak resident MiB of a fresh process holding a stepped vector env, that of the imports alone, and its rate."""
+    out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, env_id, str(num_envs)], capture_output=True, text=True,
+                         check=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    peak, before, rate = out.stdout.split()
+    return int(peak) / 1024, int(before) / 1024, float(rate)
+
+
+COMPILE_SCRIPT = """
+import time
+start = time.perf_counter()
+import numpy as np
+from mech_envs.systems.rigid_body import RigidBody
+imported = time.perf_counter()
+RigidBody().integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), 0.1, 10)
+print(imported - start, time.perf_counter() - imported)
+"""
+
+
+def compile_times() -> dict[str, float]:
+    """First-use cost of the rigid-body kernel: compiling into an empty cache, then loading it."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache}
+        runs = [subprocess.run([sys.executable, "-c", COMPILE_SCRIPT], capture_output=True, text=True, check=True, env=env).stdout.split()
+                for _ in range(2)]
+    return {"import": float(runs[1][0]), "cold": float(runs[0][1]), "warm": float(runs[1][1])}
+
+
+def fmt(rate: float) -> str:
+    if rate >= 1e6:
+        return f"{rate / 1e6:.2f} M"
+    if rate >= 1e3:
+        return f"{rate / 1e3:.1f} k"
+    return f"{rate:.0f}"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=0.6, help="length of one timed run")
+    parser.add_argument("--ids", nargs="*", default=list(mech_envs.ENV_IDS))
+    parser.add_argument("--memory-envs", type=int, default=65_536)
+    parser.add_argument("--quick", action="store_true", help="2 repeats of 0.15 s, no memory or compile runs")
+    parser.add_argument("--markdown", type=Path, help="also write the report to this file")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.repeats, args.seconds = 2, 0.15
+    sizes = (1024, 4096)
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    load_start = os.getloadavg()
+    print(f"machine: {machine()}\nfast path: {'numba' if fast.ENABLED else 'off (reference numpy)'}; load average at start {load_start[0]:.2f}", flush=True)
+
+    # one round = every configuration once, anchors interleaved with the ids
+    configs = [("single", None), ("vector", 1024), ("vector", 4096), ("sync", 1024)]
+    rates: dict[tuple[str, str, int | None], list[float]] = {}
+    ratios: dict[tuple[str, str, int | None], list[float]] = {}
+
+    def measure(env_id, kind, n):
+        if kind == "single":
+            return time_single(env_id, args.seconds)
+        if kind == "vector":
+            return time_vector(env_id, n, args.seconds)
+        return time_vector(env_id, n, args.seconds, mode="sync", min_steps=2)
+
+    for env_id in args.ids:  # warm-up: compile/load kernels, import everything
+        time_single(env_id, 0.05)
+        time_vector(env_id, 64, 0.05)
+    for round_ in range(args.repeats):
+        for env_id in args.ids:
+            for kind, n in configs:
+                anchor_kind = "vector" if kind == "vector" else "single" if kind == "single" else "sync"
+                anchor = measure(ANCHOR, "vector" if anchor_kind == "vector" else anchor_kind, n)
+                ours = measure(env_id, kind, n)
+                rates.setdefault((ANCHOR, kind, n), []).append(anchor)
+                rates.setdefault((env_id, kind, n), []).append(ours)
+                ratios.setdefault((env_id, kind, n), []).append(ours / anchor)
+        print(f"round {round_ + 1}/{args.repeats} done", flush=True)
+
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    rmed = {k: statistics.median(v) for k, v in ratios.items()}
+    # vector vs SyncVectorEnv of the same id (both N = 1024), per round
+    vs_sync = {env_id: statistics.median([v / s for v, s in zip(rates[(env_id, "vector", 1024)], rates[(env_id, "sync", 1024)])]) for env_id in args.ids}
+
+    lines = []
+    lines.append("| id | single (gym.make) | ratio | vector N=1024 | ratio | vector N=4096 | ratio | SyncVectorEnv N=1024 | ratio | vector / sync (N=1024) |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    lines.append(f"| {ANCHOR} (anchor) | {fmt(med[(ANCHOR, 'single', None)])} | 1 | {fmt(med[(ANCHOR, 'vector', 1024)])} | 1 | "
+                 f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
+                 f"{med[(ANCHOR, 'vector', 1024)] / med[(ANCHOR, 'sync', 1024)]:.0f} |")
+    for env_id in args.ids:
+        cells = []
+        for kind, n in configs:
+            cells += [fmt(med[(env_id, kind, n)]), f"{rmed[(env_id, kind, n)]:.3f}"]
+        lines.append(f"| {env_id} | " + " | ".join(cells) + f" | {vs_sync[env_id]:.0f} |")
+    table = "\n".join(lines)
+
+    targets = ["| id | single ≥ 0.7 × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
+               "|---|---|---|---|---|"]
+    mem_lines = []
+    mem = {}
+    if not args.quick:
+        for env_id in args.ids:
+            peak, base, rate = memory(env_id, args.memory_envs)
+            mem[env_id] = peak
+            mem_lines.append(f"| {env_id} | {peak:.0f} MiB | {base:.0f} MiB | {fmt(rate)} |")
+    for env_id in args.ids:
+        single, vector = rmed[(env_id, "single", None)], rmed[(env_id, "vector", 4096)]
+        t = vector_target(env_id)
+        memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
+        targets.append(f"| {env_id} | {'yes' if single >= 0.7 else 'NO'} ({single:.3f}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
+                       f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
+    compile_line = ""
+    if not args.quick and fast.ENABLED:
+        c = compile_times()
+        compile_line = (f"First use of the rigid-body kernel (fresh process, after imports of {c['import']:.2f} s): "
+                        f"{c['cold']:.2f} s compiling into an empty cache, {c['warm']:.2f} s loading the cached machine code.")
+    load_end = os.getloadavg()
+
+    report = [f"Measured {started} by `python benchmarks/throughput.py` (`make bench`): {args.repeats} rounds of {args.seconds} s runs, medians.",
+              "", f"Machine: {machine()}.", "",
+              f"Load average (1 min) {load_start[0]:.2f} at the start and {load_end[0]:.2f} at the end: other processes shared the "
+              "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
+              "", f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
+              f"multi-core kernels: {'from ' + str(fast.PARALLEL_ROWS) + ' rows' if fast.PARALLEL_ROWS else 'off (one core)'}.",
+              "", "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
+              "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).", "", table, "", "Targets of issue 5:", "",
+              "\n".join(targets)]
+    if mem_lines:
+        report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
+                   "the imports alone take the second column):", "",
+                   "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
+    if compile_line:
+        report += ["", compile_line]
+    text = "\n".join(report)
+    print("\n" + text)
+    if args.markdown:
+        args.markdown.write_text("# Benchmarks\n\n" + textwrap.dedent(text) + "\n")
+        print(f"\nwrote {args.markdown}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
