@@ -124,23 +124,28 @@ def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
 
 
 COMPILE_SCRIPT = """
-import time
+import sys, time
 start = time.perf_counter()
-import numpy as np
-from mech_envs.systems.rigid_body import RigidBody
+import gymnasium as gym, numpy as np, mech_envs
 imported = time.perf_counter()
-RigidBody().integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), 0.1, 10)
-print(imported - start, time.perf_counter() - imported)
+out = [imported - start]
+for env_id in sys.argv[1:]:
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    t = time.perf_counter()
+    env.step(env.action_space.sample())  # the first step compiles, or loads, the kernel it needs
+    out.append(time.perf_counter() - t)
+print(*out)
 """
 
 
-def compile_times() -> dict[str, float]:
-    """First-use cost of the rigid-body kernel: compiling into an empty cache, then loading it."""
+def compile_times(ids) -> list[tuple[str, float, float]]:
+    """First-step cost per id in a fresh process: compiling into an empty cache, then loading it."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache}
-        runs = [subprocess.run([sys.executable, "-c", COMPILE_SCRIPT], capture_output=True, text=True, check=True, env=env).stdout.split()
-                for _ in range(2)]
-    return {"import": float(runs[1][0]), "cold": float(runs[0][1]), "warm": float(runs[1][1])}
+        runs = [[float(v) for v in subprocess.run([sys.executable, "-c", COMPILE_SCRIPT, *ids], capture_output=True, text=True,
+                                                  check=True, env=env).stdout.split()] for _ in range(2)]
+    return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
 
 
 def fmt(rate: float) -> str:
@@ -226,11 +231,10 @@ def main(argv=None) -> int:
         memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
         targets.append(f"| {env_id} | {'yes' if single >= 0.7 else 'NO'} ({single:.3f}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
                        f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
-    compile_line = ""
+    compile_lines = []
     if not args.quick and fast.ENABLED:
-        c = compile_times()
-        compile_line = (f"First use of the rigid-body kernel (fresh process, after imports of {c['import']:.2f} s): "
-                        f"{c['cold']:.2f} s compiling into an empty cache, {c['warm']:.2f} s loading the cached machine code.")
+        compile_lines = ["| id | first step, empty kernel cache (compiles) | first step, warm cache (loads) |", "|---|---|---|"]
+        compile_lines += [f"| {env_id} | {cold:.2f} s | {warm:.2f} s |" for env_id, cold, warm in compile_times(args.ids)]
     load_end = os.getloadavg()
 
     report = [f"Measured {started} by `python benchmarks/throughput.py` (`make bench`): {args.repeats} rounds of {args.seconds} s runs, medians.",
@@ -246,8 +250,10 @@ def main(argv=None) -> int:
         report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
                    "the imports alone take the second column):", "",
                    "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
-    if compile_line:
-        report += ["", compile_line]
+    if compile_lines:
+        report += ["", "First use of the compiled kernels: the first step of each id in a fresh process, in order (a kernel "
+                   "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
+                   "numba's own start-up):", "", "\n".join(compile_lines)]
     text = "\n".join(report)
     print("\n" + text)
     if args.markdown:

@@ -26,28 +26,11 @@ except ImportError:  # numba is optional: everything works, slower, on the refer
 ENABLED: bool = numba is not None and os.environ.get("MECH_ENVS_FAST", "1") not in ("0", "false", "False")
 
 
-#: batches of at least this many rows go to the multi-core (``prange``) kernels; None: one core.
-#: Off by default: in training the learner (torch) wants the other core, and on this 2-core machine
-#: the threads paid off only when the machine was otherwise idle (BENCHMARKS.md).  Set it, or
-#: ``MECH_ENVS_PARALLEL_ROWS=512``, to use them.
-PARALLEL_ROWS: int | None = int(os.environ.get("MECH_ENVS_PARALLEL_ROWS", "0")) or None
-
-
 def njit(function):
     """``numba.njit(cache=True)``: compiled on first call, cached on disk for later processes."""
     if numba is None:
         return function
     return numba.njit(cache=True, nogil=True)(function)
-
-
-def njit_parallel(function):
-    """As :func:`njit`, with ``prange`` loops spread over the cores."""
-    if numba is None:
-        return function
-    return numba.njit(cache=True, nogil=True, parallel=True)(function)
-
-
-prange = range if numba is None else numba.prange
 
 
 def as_rows(state: np.ndarray, control: np.ndarray, control_dim: int):

@@ -63,3 +63,14 @@ def test_disabling_the_fast_path_uses_the_reference(monkeypatch):
     assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) is not "reference"  # noqa: F632
     monkeypatch.setattr(fast, "ENABLED", False)
     assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) == "reference"
+
+
+@pytest.mark.parametrize("name", RIGID_BODIES)
+def test_integrate_leaves_its_input_alone(name):
+    """The kernels work in place on a private copy: a caller's state (one row or many) is untouched."""
+    system, dt = RIGID_BODIES[name]
+    rng = np.random.default_rng(2)
+    for states in (random_rigid_states(rng, 1, 1.0)[0], random_rigid_states(rng, 5, 1.0), random_rigid_states(rng, 1, 1.0)):
+        before = states.copy()
+        system.integrate(states, np.zeros(3), dt, 10)
+        np.testing.assert_array_equal(states, before)

@@ -22,7 +22,7 @@ import numpy as np
 from mech_envs import fast as fast_path
 from mech_envs import rotations, validation
 from mech_envs.systems.base import System
-from mech_envs.systems.rigid_body_fast import integrate_rows, integrate_rows_parallel
+from mech_envs.systems import rigid_body_fast
 
 
 class RigidBody(System):
@@ -84,11 +84,7 @@ class RigidBody(System):
 
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
-        out = np.empty_like(rows)
-        i1, i2, i3 = self.inertia
-        parallel = fast_path.PARALLEL_ROWS is not None and rows.shape[0] >= fast_path.PARALLEL_ROWS
-        kernel = integrate_rows_parallel if parallel else integrate_rows
-        kernel(rows, controls, i1, i2, i3, self.mgR, self.torque_frame == "inertial", float(dt), int(substeps), out)
+        out = rigid_body_fast.integrate(rows, controls, self.inertia, self.mgR, self.torque_frame == "inertial", float(dt), int(substeps))
         return out.reshape(lead + (7,))
 
     @staticmethod

@@ -1,32 +1,45 @@
 """Compiled fast path of :class:`~mech_envs.systems.rigid_body.RigidBody` (numba, cached on disk).
 
-The same equations as ``RigidBody.derivative``, written out per component for one row in the same
-order of floating-point operations, so the two agree to the last bit in practice; tests/test_fast.py
-holds them to 1e-12 with the numpy form as the reference::
+The same equations as ``RigidBody.derivative``, written out per component in the same order of
+floating-point operations, so the two agree bit for bit in practice; tests/test_fast.py holds them
+to 1e-12 with the numpy form as the reference::
 
     I w' = (I w) x w + tau_body + M g R (zb_2, -zb_1, 0),    q' = ½ q ⊗ (0, w)
 
 then RK4 as :func:`mech_envs.integrators.rk4_step` and the quaternion renormalisation of
-``RigidBody.project``.  Scalars rather than scratch arrays keep the whole step in registers;
-:func:`integrate_rows_parallel` spreads the rows over the cores (numba's ``prange``) for batches.
+``RigidBody.project``.
+
+Layout, chosen by measurement (BENCHMARKS.md): the batch is transposed to components x rows and the
+innermost loop runs over rows with one whole RK4 step in registers, so LLVM vectorises it across
+rows (AVX2: 4 rows per instruction); that measured 2.5-5x the rate of a row-by-row loop.  The loop
+body must be free of branches for that, so each configuration (torque in body or inertial axes,
+with or without gravity) has its own small kernel in which the flags are constants, compiled on
+first use and cached.
 """
 
 from __future__ import annotations
 
 import math
 
-from mech_envs.fast import njit, njit_parallel, prange
+import numpy as np
+
+from mech_envs.fast import numba, njit
 
 
-@njit
-def derivative(qw, qx, qy, qz, w1, w2, w3, t1, t2, t3, i1, i2, i3, mgr, inertial):
+def _inline(function):
+    """Inlined into its callers at compile time: the branches on constant flags then vanish."""
+    return function if numba is None else numba.njit(inline="always")(function)
+
+
+@_inline
+def derivative(qw, qx, qy, qz, w1, w2, w3, t1, t2, t3, i1, i2, i3, mgr, inertial, gravity):
     """``(q', w')`` of one state under the torque ``(t1, t2, t3)`` (body, or inertial if ``inertial``)."""
     if inertial:  # rotations.rotate_inverse: a = 2 (t x u), t + qw a + a x u, with u = (qx, qy, qz)
         a1 = 2.0 * (t2 * qz - t3 * qy)
         a2 = 2.0 * (t3 * qx - t1 * qz)
         a3 = 2.0 * (t1 * qy - t2 * qx)
         t1, t2, t3 = (t1 + qw * a1) + (a2 * qz - a3 * qy), (t2 + qw * a2) + (a3 * qx - a1 * qz), (t3 + qw * a3) + (a1 * qy - a2 * qx)
-    if mgr != 0.0:  # gravity torque from the vertical seen in body axes, zb = R(q)^T z
+    if gravity:  # the gravity torque from the vertical seen in body axes, zb = R(q)^T z
         zb1 = 2 * (qx * qz - qw * qy)
         zb2 = 2 * (qy * qz + qw * qx)
         t1, t2, t3 = t1 + mgr * zb2, t2 + mgr * (-zb1), t3 + mgr * 0.0
@@ -43,44 +56,66 @@ def derivative(qw, qx, qy, qz, w1, w2, w3, t1, t2, t3, i1, i2, i3, mgr, inertial
 
 
 @njit
-def step_row(states, controls, r, i1, i2, i3, mgr, inertial, dt, substeps, out):
-    """Row ``r``: ``substeps`` RK4 steps over ``dt``, control constant, then |q| = 1, into ``out[r]``."""
+def rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, inertial, gravity):
+    """``substeps`` RK4 steps over ``dt`` of the columns of ``x`` (7, B) in place, controls ``u``
+    (3, B) constant, then |q| = 1."""
     h = dt / substeps
-    x0, x1, x2, x3, x4, x5, x6 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
-    t1, t2, t3 = controls[r, 0], controls[r, 1], controls[r, 2]
     g = 0.5 * h
+    s = h / 6.0
+    X0, X1, X2, X3, X4, X5, X6 = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
+    U0, U1, U2 = u[0], u[1], u[2]
     for _ in range(substeps):
-        a = derivative(x0, x1, x2, x3, x4, x5, x6, t1, t2, t3, i1, i2, i3, mgr, inertial)
-        b = derivative(x0 + g * a[0], x1 + g * a[1], x2 + g * a[2], x3 + g * a[3], x4 + g * a[4], x5 + g * a[5], x6 + g * a[6],
-                       t1, t2, t3, i1, i2, i3, mgr, inertial)
-        c = derivative(x0 + g * b[0], x1 + g * b[1], x2 + g * b[2], x3 + g * b[3], x4 + g * b[4], x5 + g * b[5], x6 + g * b[6],
-                       t1, t2, t3, i1, i2, i3, mgr, inertial)
-        d = derivative(x0 + h * c[0], x1 + h * c[1], x2 + h * c[2], x3 + h * c[3], x4 + h * c[4], x5 + h * c[5], x6 + h * c[6],
-                       t1, t2, t3, i1, i2, i3, mgr, inertial)
-        s = h / 6.0
-        x0 = x0 + s * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
-        x1 = x1 + s * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
-        x2 = x2 + s * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
-        x3 = x3 + s * (a[3] + 2.0 * (b[3] + c[3]) + d[3])
-        x4 = x4 + s * (a[4] + 2.0 * (b[4] + c[4]) + d[4])
-        x5 = x5 + s * (a[5] + 2.0 * (b[5] + c[5]) + d[5])
-        x6 = x6 + s * (a[6] + 2.0 * (b[6] + c[6]) + d[6])
-    norm = math.sqrt(((x0 * x0 + x1 * x1) + x2 * x2) + x3 * x3)
-    out[r, 0], out[r, 1], out[r, 2], out[r, 3] = x0 / norm, x1 / norm, x2 / norm, x3 / norm
-    out[r, 4], out[r, 5], out[r, 6] = x4, x5, x6
+        for r in range(x.shape[1]):
+            x0, x1, x2, x3, x4, x5, x6 = X0[r], X1[r], X2[r], X3[r], X4[r], X5[r], X6[r]
+            t1, t2, t3 = U0[r], U1[r], U2[r]
+            a = derivative(x0, x1, x2, x3, x4, x5, x6, t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
+            b = derivative(x0 + g * a[0], x1 + g * a[1], x2 + g * a[2], x3 + g * a[3], x4 + g * a[4], x5 + g * a[5], x6 + g * a[6],
+                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
+            c = derivative(x0 + g * b[0], x1 + g * b[1], x2 + g * b[2], x3 + g * b[3], x4 + g * b[4], x5 + g * b[5], x6 + g * b[6],
+                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
+            d = derivative(x0 + h * c[0], x1 + h * c[1], x2 + h * c[2], x3 + h * c[3], x4 + h * c[4], x5 + h * c[5], x6 + h * c[6],
+                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
+            X0[r] = x0 + s * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
+            X1[r] = x1 + s * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
+            X2[r] = x2 + s * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
+            X3[r] = x3 + s * (a[3] + 2.0 * (b[3] + c[3]) + d[3])
+            X4[r] = x4 + s * (a[4] + 2.0 * (b[4] + c[4]) + d[4])
+            X5[r] = x5 + s * (a[5] + 2.0 * (b[5] + c[5]) + d[5])
+            X6[r] = x6 + s * (a[6] + 2.0 * (b[6] + c[6]) + d[6])
+    for r in range(x.shape[1]):
+        norm = math.sqrt(((X0[r] * X0[r] + X1[r] * X1[r]) + X2[r] * X2[r]) + X3[r] * X3[r])
+        X0[r], X1[r], X2[r], X3[r] = X0[r] / norm, X1[r] / norm, X2[r] / norm, X3[r] / norm
+    return x
+
+
+# one kernel per configuration, the flags constants in each (compiled, and cached, only when used)
+@njit
+def _body_torque(x, u, i1, i2, i3, mgr, dt, substeps):
+    return rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, False, False)
 
 
 @njit
-def integrate_rows(states, controls, i1, i2, i3, mgr, inertial, dt, substeps, out):
-    """Every row of ``states`` (B, 7) under ``controls`` (B, 3), on one core."""
-    for r in range(states.shape[0]):
-        step_row(states, controls, r, i1, i2, i3, mgr, inertial, dt, substeps, out)
-    return out
+def _body_torque_gravity(x, u, i1, i2, i3, mgr, dt, substeps):
+    return rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, False, True)
 
 
-@njit_parallel
-def integrate_rows_parallel(states, controls, i1, i2, i3, mgr, inertial, dt, substeps, out):
-    """As :func:`integrate_rows`, the rows spread over the cores."""
-    for r in prange(states.shape[0]):
-        step_row(states, controls, r, i1, i2, i3, mgr, inertial, dt, substeps, out)
-    return out
+@njit
+def _inertial_torque(x, u, i1, i2, i3, mgr, dt, substeps):
+    return rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, True, False)
+
+
+@njit
+def _inertial_torque_gravity(x, u, i1, i2, i3, mgr, dt, substeps):
+    return rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, True, True)
+
+
+KERNELS = {(False, False): _body_torque, (False, True): _body_torque_gravity,
+           (True, False): _inertial_torque, (True, True): _inertial_torque_gravity}
+
+
+def integrate(rows: np.ndarray, controls: np.ndarray, inertia, mgr: float, inertial: bool, dt: float, substeps: int) -> np.ndarray:
+    """RK4 of the rows (B, 7) under controls (B, 3): a new (B, 7) array."""
+    kernel = KERNELS[(bool(inertial), mgr != 0.0)]
+    columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
+    kernel(columns, np.ascontiguousarray(controls.T), inertia[0], inertia[1], inertia[2], mgr, dt, substeps)
+    return np.ascontiguousarray(columns.T)
