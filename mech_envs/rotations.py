@@ -8,22 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis (..., 3): the arithmetic of ``np.cross`` (same bits), without its
-    ~15 µs of argument handling, which dominated small-array steps."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast(a, b).shape, dtype=np.result_type(a, b))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
-def norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)`` (same bits), cheaper."""
-    return np.sqrt(np.add.reduce(v * v, axis=-1))
+from mech_envs.arrays import cross, norm  # noqa: F401  (rotations.cross/norm: used here, and by tasks)
 
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:

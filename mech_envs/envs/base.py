@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import arrays, validation
 from mech_envs.systems.base import System, relative_drift
 
 
@@ -84,7 +84,7 @@ class MechEnv(gym.Env):
 
     def numerically_bad(self, state: np.ndarray) -> np.ndarray:
         """States the integrator cannot be trusted on; non-finite ones by default."""
-        return ~np.all(np.isfinite(state), axis=-1)
+        return ~arrays.all_finite(state)
 
     def task_info(self, state: np.ndarray, memory: dict[str, np.ndarray], terminated: np.ndarray) -> dict[str, np.ndarray]:
         """Extra per-step information of the task (e.g. ``is_success``), batched."""

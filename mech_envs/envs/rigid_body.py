@@ -9,7 +9,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import rotations, validation
+from mech_envs import arrays, rotations, validation
 from mech_envs.envs.base import MechEnv
 from mech_envs.render.rigid_body import draw_box_body, draw_top
 from mech_envs.systems.rigid_body import RigidBody
@@ -17,7 +17,7 @@ from mech_envs.systems.rigid_body import RigidBody
 
 def spin_angle(w: np.ndarray, axis: int) -> np.ndarray:
     """Angle (rad) between the angular velocity and body axis ``+axis``; a flipped spin is π."""
-    norm = rotations.norm(w)
+    norm = arrays.norm(w)
     cos = np.divide(w[..., axis], norm, out=np.ones_like(norm), where=norm > 0)
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
@@ -137,7 +137,7 @@ class IntermediateAxisEnv(_RigidBodyTask):
 
     def reward(self, previous, state, action):
         alignment = 1.0 - spin_angle(state[..., 4:], 1) / self.max_angle
-        effort = -self.action_cost * np.sum(action**2, axis=-1)
+        effort = -self.action_cost * arrays.sum_last(action**2)
         return alignment + effort, {"alignment": alignment, "action": effort}
 
     def is_terminal(self, state, memory):
@@ -247,7 +247,7 @@ class NutationDampingEnv(_RigidBodyTask):
 
     def reward(self, previous, state, action):
         nutation = -(state[..., 4] ** 2 + state[..., 5] ** 2) / self.spin_rate**2
-        effort = -self.action_cost * np.sum(action**2, axis=-1)
+        effort = -self.action_cost * arrays.sum_last(action**2)
         return nutation + effort, {"nutation": nutation, "action": effort}
 
     def task_info(self, state, memory, terminated):
@@ -387,12 +387,12 @@ class HeavyTopEnv(MechEnv):
 
     def observe(self, state):
         theta, e3, e_theta, e_phi = self.nodal_frame(state)
-        axis_rate = rotations.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
+        axis_rate = arrays.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
         phi_star = self.steady_precession_rate(state[..., 6], self.target_inclination)
         return np.stack([
             (theta - self.target_inclination) / self.theta_scale,
-            np.sum(axis_rate * e_theta, axis=-1) / self.rate_scale,
-            (np.sum(axis_rate * e_phi, axis=-1) - phi_star * np.sin(theta)) / self.rate_scale,
+            arrays.dot(axis_rate, e_theta) / self.rate_scale,
+            (arrays.dot(axis_rate, e_phi) - phi_star * np.sin(theta)) / self.rate_scale,
             state[..., 6] / self.spin_rate - 1.0,
         ], axis=-1)
 
@@ -407,8 +407,8 @@ class HeavyTopEnv(MechEnv):
 
     def reward(self, previous, state, action):
         o = self.observe(state)
-        closeness = np.exp(-np.sum(o[..., :3] ** 2, axis=-1))
-        effort = -self.action_cost * np.sum(action**2, axis=-1)
+        closeness = np.exp(-arrays.sum_last(o[..., :3] ** 2))
+        effort = -self.action_cost * arrays.sum_last(action**2)
         return closeness + effort, {"precession": closeness, "action": effort}
 
     def is_terminal(self, state, memory):

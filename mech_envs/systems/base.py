@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import arrays
 from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.integrators import rk4
@@ -92,6 +93,6 @@ def relative_drift(
         x0 = np.asarray(x0)
         dx = np.asarray(now[key]) - x0
         if key in vector_keys:
-            dx, x0 = np.sqrt(np.add.reduce(dx * dx, axis=-1)), np.sqrt(np.add.reduce(x0 * x0, axis=-1))  # norms, as np.linalg.norm
+            dx, x0 = arrays.norm(dx), arrays.norm(x0)
         out[key] = np.abs(dx) / np.maximum(np.abs(x0), floor)
     return out

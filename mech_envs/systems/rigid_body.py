@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import fast as fast_path
-from mech_envs import rotations, validation
+from mech_envs import arrays, rotations, validation
 from mech_envs.systems.base import System
 from mech_envs.systems import rigid_body_fast
 
@@ -102,7 +102,7 @@ class RigidBody(System):
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
         """``T = ½ Σ I_i w_i²`` (J)."""
-        return 0.5 * np.sum(self.inertia * state[..., 4:] ** 2, axis=-1)
+        return 0.5 * arrays.sum_last(self.inertia * state[..., 4:] ** 2)
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
         """``V = M g R cos θ`` (J), θ the inclination of body axis 3; zero at the fixed point's level."""
