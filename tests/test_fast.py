@@ -74,3 +74,22 @@ def test_integrate_leaves_its_input_alone(name):
         before = states.copy()
         system.integrate(states, np.zeros(3), dt, 10)
         np.testing.assert_array_equal(states, before)
+
+
+@pytest.mark.parametrize("shape", [(3,), (7,), (50, 3), (40, 4), (6, 5, 7)])
+def test_array_helpers_have_numpys_bits(shape):
+    from mech_envs import arrays
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=shape) * 10 ** rng.uniform(-8, 8, shape), rng.normal(size=shape)
+    np.testing.assert_array_equal(arrays.sum_last(a), np.sum(a, axis=-1))
+    np.testing.assert_array_equal(arrays.dot(a, b), np.sum(a * b, axis=-1))
+    np.testing.assert_array_equal(arrays.norm(a), np.linalg.norm(a, axis=-1))
+    bad = a.copy()
+    bad.reshape(-1)[::5] = np.nan
+    bad.reshape(-1)[::7] = -np.inf
+    np.testing.assert_array_equal(arrays.all_finite(bad), np.all(np.isfinite(bad), axis=-1))
+    np.testing.assert_array_equal(arrays.all_finite(a), np.all(np.isfinite(a), axis=-1))
+    if shape[-1] == 3:
+        np.testing.assert_array_equal(arrays.cross(a, b), np.cross(a, b))
+        np.testing.assert_array_equal(arrays.cross(a, b[..., :1, :] if b.ndim > 1 else b), np.cross(a, b[..., :1, :] if b.ndim > 1 else b))
