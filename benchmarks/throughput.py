@@ -242,7 +242,7 @@ def main(argv=None) -> int:
               f"Load average (1 min) {load_start[0]:.2f} at the start and {load_end[0]:.2f} at the end: other processes shared the "
               "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
               "", f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
-              f"multi-core kernels: {'from ' + str(fast.PARALLEL_ROWS) + ' rows' if fast.PARALLEL_ROWS else 'off (one core)'}.",
+              "one core (no threads).",
               "", "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
               "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).", "", table, "", "Targets of issue 5:", "",
               "\n".join(targets)]
