@@ -20,7 +20,13 @@ def random_actions(space, steps, num_envs, seed=0):
     return rng.uniform(-1.5, 1.5, (steps, num_envs) + space.shape).astype(np.float32)
 
 
+# keys that wrappers, not the env, add: importing rl_zoo3 (the training tests do) replaces
+# gymnasium's TimeLimit by its PatchedTimeLimit, which adds this one to the single env's info
+WRAPPER_KEYS = {"TimeLimit.truncated"}
+
+
 def assert_info_row(vector_info, i, single_info):
+    single_info = {k: v for k, v in single_info.items() if k not in WRAPPER_KEYS}
     for key, value in single_info.items():
         assert vector_info["_" + key][i], key
         np.testing.assert_allclose(vector_info[key][i], value, rtol=1e-12, atol=1e-300, err_msg=key)
