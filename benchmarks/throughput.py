@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import timeit
 import time
 from pathlib import Path
 
@@ -148,6 +149,38 @@ def compile_times(ids) -> list[tuple[str, float, float]]:
     return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
 
 
+def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
+    """µs of the parts of one single-env step (each part timed alone, warm, on the reset state)."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    task = env.unwrapped
+    state, action = task.state, np.zeros(task.action_dim)
+    control = task.control(action, state)
+    memory = task._memory
+    parts = {
+        "check_action": lambda: task.check_action(action.astype(np.float32)),
+        "physics (fast path)": lambda: task.system.integrate(state, control, task.dt, task.substeps),
+        "physics (numpy reference)": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
+        "control + reward + memory + terminal": lambda: (task.control(action, state), task.reward(state, state, action),
+                                                         task.is_terminal(state, task.update_memory(memory, state))),
+        "observation": lambda: task._observation(state),
+        "info dict": lambda: task._info(state, {}, False),
+        "MechEnv.step": lambda: task.step(action),
+        "gym.make wrappers": None,
+    }
+    out = {}
+    for name, f in parts.items():
+        if f is None:
+            continue
+        f()
+        n = max(number // 20, 20) if "reference" in name else number
+        out[name] = min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6  # min: the least disturbed run
+    wrapped = lambda: env.step(action)  # noqa: E731
+    wrapped()
+    out["gym.make wrappers"] = min(timeit.repeat(wrapped, number=number, repeat=5)) / number * 1e6 - out["MechEnv.step"]
+    return out
+
+
 def fmt(rate: float) -> str:
     if rate >= 1e6:
         return f"{rate / 1e6:.2f} M"
@@ -231,6 +264,15 @@ def main(argv=None) -> int:
         memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
         targets.append(f"| {env_id} | {'yes' if single >= 0.7 else 'NO'} ({single:.3f}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
                        f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
+    breakdown = {env_id: step_breakdown(env_id) for env_id in args.ids}
+    cart = gym.make(ANCHOR)
+    cart.reset(seed=0)
+    cart_raw = min(timeit.repeat(lambda: cart.unwrapped.step(0), number=20000, repeat=5)) / 20000 * 1e6
+    cart_wrapped = min(timeit.repeat(lambda: cart.step(0), number=20000, repeat=5)) / 20000 * 1e6
+    parts = list(next(iter(breakdown.values())))
+    breakdown_lines = ["| part (µs) | " + " | ".join(args.ids) + " |", "|---|" + "---|" * len(args.ids)]
+    for part in parts:
+        breakdown_lines.append(f"| {part} | " + " | ".join(f"{breakdown[i][part]:.1f}" for i in args.ids) + " |")
     compile_lines = []
     if not args.quick and fast.ENABLED:
         compile_lines = ["| id | first step, empty kernel cache (compiles) | first step, warm cache (loads) |", "|---|---|---|"]
@@ -250,6 +292,10 @@ def main(argv=None) -> int:
         report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
                    "the imports alone take the second column):", "",
                    "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
+    report += ["", "Where a single-env step goes (µs, each part timed alone on one state, the fastest of 5 runs; `MechEnv.step` includes the "
+               "parts above it except the reference physics; the fast path's physics is what the step runs). For scale, "
+               f"CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs through gym.make:", "",
+               "\n".join(breakdown_lines)]
     if compile_lines:
         report += ["", "First use of the compiled kernels: the first step of each id in a fresh process, in order (a kernel "
                    "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
