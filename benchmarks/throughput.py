@@ -149,6 +149,23 @@ def compile_times(ids) -> list[tuple[str, float, float]]:
     return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
 
 
+def physics_rates(env_id: str, num_envs: int = 4096, seconds: float = 0.3) -> tuple[float, float]:
+    """Rows/s of the physics alone (one control step of every row) on the fast path and the reference path."""
+    envs = gym.make_vec(env_id, num_envs=num_envs)
+    envs.reset(seed=0)
+    task, states = envs.task, envs.states
+    controls = task.control(np.zeros((num_envs, task.action_dim)), states)
+    out = []
+    for integrate in (task.system.integrate, task.system.integrate_reference):
+        integrate(states, controls, task.dt, task.substeps)
+        calls, start = 0, time.perf_counter()
+        while calls < 2 or time.perf_counter() - start < seconds:
+            integrate(states, controls, task.dt, task.substeps)
+            calls += 1
+        out.append(num_envs * calls / (time.perf_counter() - start))
+    return out[0], out[1]
+
+
 def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     """µs of the parts of one single-env step (each part timed alone, warm, on the reset state)."""
     env = gym.make(env_id)
@@ -264,6 +281,9 @@ def main(argv=None) -> int:
         memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
         targets.append(f"| {env_id} | {'yes' if single >= 0.7 else 'NO'} ({single:.3f}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
                        f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
+    physics = {env_id: physics_rates(env_id) for env_id in args.ids}
+    physics_lines = ["| id | fast path | numpy reference | speed-up | whole vector env step (from the table above) |", "|---|---|---|---|---|"]
+    physics_lines += [f"| {env_id} | {fmt(f)} | {fmt(r)} | {f / r:.0f}× | {fmt(med[(env_id, 'vector', 4096)])} |" for env_id, (f, r) in physics.items()]
     breakdown = {env_id: step_breakdown(env_id) for env_id in args.ids}
     cart = gym.make(ANCHOR)
     cart.reset(seed=0)
@@ -292,6 +312,8 @@ def main(argv=None) -> int:
         report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
                    "the imports alone take the second column):", "",
                    "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
+    report += ["", "The physics alone at N = 4096 (one control step of every row: `System.integrate` on the fast path, "
+               "`System.integrate_reference` in numpy; rows/s), against the whole vector env step:", "", "\n".join(physics_lines)]
     report += ["", "Where a single-env step goes (µs, each part timed alone on one state, the fastest of 5 runs; `MechEnv.step` includes the "
                "parts above it except the reference physics; the fast path's physics is what the step runs). For scale, "
                f"CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs through gym.make:", "",
