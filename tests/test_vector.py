@@ -6,6 +6,7 @@ import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import mech_envs
+import mech_envs.envs.rigid_body
 from mech_envs.vector import MechVectorEnv
 
 IDS = mech_envs.ENV_IDS
@@ -194,3 +195,38 @@ def test_sb3_algorithms_run_on_the_adapter(algo):
     model.learn(total_timesteps=300)
     assert model.num_timesteps >= 300
     assert len(model.ep_info_buffer) > 0  # episodes ended, and VecMonitor reported them
+
+
+class _ActionBookkeeping(mech_envs.envs.rigid_body.IntermediateAxisEnv):
+    """A task whose memory depends on the actions (as a fuel or Δv budget does)."""
+
+    def initial_memory(self, state):
+        return {**super().initial_memory(state), "effort": np.zeros(state.shape[:-1])}
+
+    def record_action(self, memory, action):
+        return {**memory, "effort": memory["effort"] + np.abs(action[..., 0])}
+
+    def update_memory(self, memory, state):
+        return {**super().update_memory(memory, state), "effort": memory["effort"]}
+
+    def task_info(self, state, memory, terminated):
+        return {**super().task_info(state, memory, terminated), "effort": memory["effort"]}
+
+
+def test_action_bookkeeping_is_kept_per_row():
+    n, limit = 3, 5
+    envs = MechVectorEnv(_ActionBookkeeping, num_envs=n, max_episode_steps=limit)
+    singles = [gym.wrappers.TimeLimit(_ActionBookkeeping(), limit) for _ in range(n)]
+    obs, _ = envs.reset(seed=0)
+    for i, env in enumerate(singles):
+        env.reset(seed=i)
+    done = np.zeros(n, dtype=bool)
+    most = 0.0
+    for actions in random_actions(envs.single_action_space, 12, n):
+        _, _, terminated, truncated, info = envs.step(actions)
+        for i, env in enumerate(singles):
+            inf = env.reset()[1] if done[i] else env.step(actions[i])[4]
+            assert info["effort"][i] == inf["effort"]
+        done = terminated | truncated
+        most = max(most, info["effort"].max())
+    assert most > 1.0  # the bookkeeping ran, and was reset with the episodes

@@ -78,6 +78,12 @@ class MechEnv(gym.Env):
         """Bookkeeping after a step reached ``state``."""
         return memory
 
+    def record_action(self, memory: dict[str, np.ndarray], action: np.ndarray) -> dict[str, np.ndarray]:
+        """Bookkeeping of the clipped action(s) a step applies (e.g. the Δv or fuel it spends), before
+        :meth:`update_memory`; none by default.  Batched like the other hooks, so that a vector env
+        keeps it per row (an override of ``step`` would not be seen by the vector envs)."""
+        return memory
+
     def is_terminal(self, state: np.ndarray, memory: dict[str, np.ndarray]) -> np.ndarray:
         """Task failure or completion (terminates the episode); never by default."""
         return np.zeros(state.shape[:-1], dtype=bool)
@@ -141,7 +147,7 @@ class MechEnv(gym.Env):
         if any_bad:
             new = np.where(bad[..., None], state, new)
         reward, terms = self.reward(state, new, action)
-        updated = self.update_memory(memory, new)
+        updated = self.update_memory(self.record_action(memory, action), new)
         if any_bad:
             updated = {k: np.where(_expand(bad, v), memory[k], v) for k, v in updated.items()}
             reward = np.where(bad, 0.0, reward)
