@@ -7,7 +7,15 @@ rows and the substeps in machine code instead.  The kernels are compiled on firs
 disk (``cache=True``, in ``__pycache__``), so only the first process on a machine pays the compile.
 
 The pure-numpy ``System.integrate_reference`` stays the reference implementation: tests/test_fast.py
-holds every kernel to it at 1e-12.  Set ``MECH_ENVS_FAST=0`` (or :data:`ENABLED` = False) to run the
+holds every kernel to it at 1e-12.
+
+Giving another system a fast path: override ``System.fast_integrator()`` to return a callable
+``(state, control, dt, substeps) -> new state`` batched over leading axes (``as_rows`` flattens them),
+doing what ``integrate_reference`` does; the single env, the vector envs and the SB3 adapter then use
+it through ``System.integrate``, and tests/test_fast.py compares it with the reference on every
+registered id whose system has one.  What paid off for the rigid body (systems/rigid_body_fast.py):
+the batch as components x rows with the row loop innermost and branch-free (flags as compile-time
+constants), so LLVM vectorises across rows; a row-by-row loop was 2.5-5x slower.  Set ``MECH_ENVS_FAST=0`` (or :data:`ENABLED` = False) to run the
 reference path everywhere; without numba installed the reference path is used.
 """
 
