@@ -166,6 +166,32 @@ def physics_rates(env_id: str, num_envs: int = 4096, seconds: float = 0.3) -> tu
     return out[0], out[1]
 
 
+def ppo_rates(env_id: str, n_envs: int = 8, steps: int = 8192) -> list[tuple[str, float, float]]:
+    """SB3 PPO end to end (collection + learning, one torch thread) and the vec env alone, env-steps/s:
+    DummyVecEnv of gym.make envs against mech_envs.make_sb3_vec_env."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    torch.set_num_threads(1)
+    out = []
+    for name, make in (("DummyVecEnv of gym.make", lambda: make_vec_env(env_id, n_envs, seed=0)),
+                       ("mech_envs.make_sb3_vec_env", lambda: mech_envs.make_sb3_vec_env(env_id, n_envs, seed=0, monitor=True))):
+        venv = make()
+        model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, seed=0, device="cpu")
+        model.learn(2048)
+        start = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        learn = steps / (time.perf_counter() - start)
+        venv.reset()
+        actions = [np.stack([venv.action_space.sample() for _ in range(n_envs)]) for _ in range(200)]
+        start = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        out.append((name, learn, n_envs * len(actions) / (time.perf_counter() - start)))
+    return out
+
+
 def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     """µs of the parts of one single-env step (each part timed alone, warm, on the reset state)."""
     env = gym.make(env_id)
@@ -293,6 +319,11 @@ def main(argv=None) -> int:
     breakdown_lines = ["| part (µs) | " + " | ".join(args.ids) + " |", "|---|" + "---|" * len(args.ids)]
     for part in parts:
         breakdown_lines.append(f"| {part} | " + " | ".join(f"{breakdown[i][part]:.1f}" for i in args.ids) + " |")
+    sb3_lines = []
+    if not args.quick:
+        sb3_id = args.ids[0]
+        sb3_lines = [f"| {sb3_id}, 8 envs | PPO (collect + learn) | the vec env alone |", "|---|---|---|"]
+        sb3_lines += [f"| {name} | {fmt(learn)} | {fmt(alone)} |" for name, learn, alone in ppo_rates(sb3_id)]
     compile_lines = []
     if not args.quick and fast.ENABLED:
         compile_lines = ["| id | first step, empty kernel cache (compiles) | first step, warm cache (loads) |", "|---|---|---|"]
@@ -318,6 +349,9 @@ def main(argv=None) -> int:
                "parts above it except the reference physics; the fast path's physics is what the step runs). For scale, "
                f"CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs through gym.make:", "",
                "\n".join(breakdown_lines)]
+    if sb3_lines:
+        report += ["", "SB3 PPO end to end (n_steps 256, batch 256, 4 epochs, one torch thread, 8192 steps after 2048 of "
+                   "warm-up; env-steps/s): with the env this fast the learner is the bottleneck.", "", "\n".join(sb3_lines)]
     if compile_lines:
         report += ["", "First use of the compiled kernels: the first step of each id in a fresh process, in order (a kernel "
                    "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
