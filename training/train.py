@@ -20,7 +20,7 @@ import subprocess
 import time
 from typing import Any
 
-import mech_envs  # noqa: F401  (registers the ids)
+import mech_envs
 from training import hyperparams
 
 ALGOS = ("ppo", "sac", "td3")
@@ -54,11 +54,16 @@ def commit() -> str:
 
 
 def make_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict, monitor_dir: pathlib.Path | None):
-    """SB3 VecEnv of ``n_envs`` monitored copies (``is_success`` reaches SB3's success-rate log)."""
-    from stable_baselines3.common.env_util import make_vec_env
+    """The natively batched SB3 VecEnv of ``n_envs`` sub-envs (``mech_envs.make_sb3_vec_env``),
+    monitored: per-episode returns to ``monitor_dir`` and ``is_success`` to SB3's success-rate log."""
+    from stable_baselines3.common.vec_env import VecMonitor
 
-    return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir) if monitor_dir else None,
-                        monitor_kwargs={"info_keywords": ("is_success",)})
+    venv = mech_envs.make_sb3_vec_env(env_id, n_envs, seed=seed, **env_kwargs)
+    filename = None
+    if monitor_dir is not None:
+        monitor_dir.mkdir(parents=True, exist_ok=True)
+        filename = str(monitor_dir / "vec")
+    return VecMonitor(venv, filename=filename, info_keywords=("is_success",))
 
 
 def default_run_dir(env_id: str, algo: str, seed: int) -> pathlib.Path:
