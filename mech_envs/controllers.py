@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import rotations
-
+from mech_envs.envs.lagrangian_family import SlidingWedgeEnv, SphericalPendulumEnv
 from mech_envs.envs.rigid_body import HeavyTopEnv, IntermediateAxisEnv, NutationDampingEnv
 
 
@@ -84,7 +84,81 @@ class HeavyTopPD(Controller):
         return np.clip(torque / e.max_torque, -1.0, 1.0)
 
 
-_CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD}
+class SlidingWedgePD(Controller):
+    """Feedback linearisation plus PD: ``a = (g sin α + kp (q - q*) + kd q') / cos α``.
+
+    With ``q'' = g sin α - a cos α`` this gives ``q'' = -kp (q - q*) - kd q'``: a damped oscillator
+    about the target (critically damped for the defaults, kd = 2 sqrt(kp)).
+    """
+
+    def __init__(self, env, kp: float = 9.0, kd: float = 6.0):
+        super().__init__(env)
+        self.kp, self.kd = kp, kd
+
+    def __call__(self, obs):
+        e = self.env
+        s = e.system
+        error = 0.5 * obs[..., :1] * s.incline_length
+        rate = obs[..., 1:2] * e.velocity_scale
+        accel = (s.gravity * np.sin(s.angle) + self.kp * error + self.kd * rate) / np.cos(s.angle)
+        return np.clip(accel / max(e.max_accel, 1e-12), -1.0, 1.0)
+
+
+def lqr_gains_inverted(a: float, b: float, q_position: float, q_rate: float, r: float) -> tuple[float, float]:
+    """LQR gains ``u = -(k1 x + k2 x')`` for ``x'' = a x + b u`` and cost ``∫ q1 x² + q2 x'² + r u²``.
+
+    Closed form of the Riccati solution by spectral factorisation: the closed loop
+    ``s² + c1 s + c0`` satisfies ``p(s) p(-s) = (s² - a)² + (b²/r)(q1 - q2 s²)``, so
+    ``c0 = sqrt(a² + b² q1 / r)``, ``c1 = sqrt(2 c0 + 2 a + b² q2 / r)``, ``k1 = (c0 + a)/b``, ``k2 = c1/b``.
+    """
+    c0 = np.sqrt(a * a + b * b * q_position / r)
+    c1 = np.sqrt(2.0 * c0 + 2.0 * a + b * b * q_rate / r)
+    return (c0 + a) / b, c1 / b
+
+
+class SphericalPendulumSwingUp(Controller):
+    """Energy pumping with spin removal far from upright, LQR balance near it.
+
+    *Swing-up.*  A pivot torque τ changes the energy at ``E' = τ·ω``, so ``τ ∝ (E* - E) ω`` pumps
+    toward the upright energy ``E* = 2 m g l`` (Åström & Furuta 2000, in 3-D).  The upright is
+    reachable only with ``L_z = 0``; a horizontal torque along the rod's horizontal projection
+    ``r_h`` changes ``L_z`` at ``-z (r·τ) / l²``, so ``τ += k_L L_z z r_h`` drains the spin.
+    *Balance.*  Near upright ``x'' = (g/l) x + τy / (m l)``, ``y'' = (g/l) y - τx / (m l)``: two
+    inverted pendulums, each with the LQR gains of :func:`lqr_gains_inverted`.
+    """
+
+    def __init__(self, env, pump_gain: float = 5.0, spin_gain: float = 4.0, balance_angle: float = 0.5,
+                 q_position: float = 1.0, q_rate: float = 0.1, r: float = 0.01):
+        super().__init__(env)
+        self.pump_gain, self.spin_gain, self.balance_angle = pump_gain, spin_gain, balance_angle
+        s = self.env.system
+        self.k1, self.k2 = lqr_gains_inverted(s.gravity / s.length, 1.0 / (s.mass * s.length), q_position, q_rate, r)
+
+    def __call__(self, obs):
+        e = self.env
+        s = e.system
+        n = obs[..., :3]
+        omega = obs[..., 3:] * e.natural_rate
+        r = n * s.length
+        v = np.cross(omega, r)
+        energy = 0.5 * s.mass * np.sum(v * v, axis=-1, keepdims=True) + s.mass * s.gravity * (s.length + r[..., 2:3])
+        upright_energy = 2.0 * s.mass * s.gravity * s.length
+        lz = s.mass * (r[..., 0:1] * v[..., 1:2] - r[..., 1:2] * v[..., 0:1])
+        scale = upright_energy  # makes the gains dimensionless
+        pump = self.pump_gain * e.max_torque * (upright_energy - energy) / scale * omega[..., :2] / e.natural_rate
+        spin = self.spin_gain * e.max_torque * lz / (s.mass * s.length**2 * e.natural_rate) * n[..., 2:3] * n[..., :2]
+        swing = pump + spin
+        # balance: x'' = (g/l) x + τy/(m l), y'' = (g/l) y - τx/(m l)
+        tau_y = -(self.k1 * r[..., 0:1] + self.k2 * v[..., 0:1])
+        tau_x = self.k1 * r[..., 1:2] + self.k2 * v[..., 1:2]
+        balance = np.concatenate([tau_x, tau_y], axis=-1)
+        upright = np.arctan2(np.hypot(n[..., 0:1], n[..., 1:2]), n[..., 2:3]) < self.balance_angle
+        torque = np.where(upright, balance, swing)
+        return np.clip(torque / max(e.max_torque, 1e-12), -1.0, 1.0)
+
+
+_CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD,
+                SlidingWedgeEnv: SlidingWedgePD, SphericalPendulumEnv: SphericalPendulumSwingUp}
 
 
 def classical_controller(env: gym.Env, **gains) -> Controller:

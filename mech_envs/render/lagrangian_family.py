@@ -43,7 +43,7 @@ def draw_wedge(state: np.ndarray, angle: float, incline_length: float, target: f
     corner = np.array([x_w, height])
     mark = corner + target * direction
     canvas.line(at(mark - 0.06 * normal), at(mark + 0.12 * normal), TARGET_COLOR, 3)
-    radius_px = 0.05 * size
+    radius_px = 0.035 * size
     ball = corner + q * direction + (radius_px / canvas.scale) * normal
     canvas.disc(at(ball), radius_px, BALL_COLOR)
     return canvas.image
