@@ -53,22 +53,25 @@ class SphericalPendulum(System):
 
     def torque_force(self, r: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``F = τ × r / |r|²`` (N) for the horizontal pivot torque ``control = (τx, τy)`` (N·m)."""
-        tau = np.concatenate([control[..., :2], np.zeros_like(control[..., :1])], axis=-1)
-        return np.cross(tau, r) / np.sum(r * r, axis=-1, keepdims=True)
+        tx, ty = control[..., 0], control[..., 1]
+        x, y, z = r[..., 0], r[..., 1], r[..., 2]
+        cross = np.stack([ty * z, -tx * z, tx * y - ty * x], axis=-1)  # (τx, τy, 0) × r, written out: np.cross is slow on small arrays
+        return cross / np.sum(r * r, axis=-1, keepdims=True)
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
-        """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m."""
-        r, v = state[..., :3], state[..., 3:]
-        force = self.torque_force(r, control) / self.mass
-        r2 = np.sum(r * r, axis=-1, keepdims=True)
-        rv = np.sum(r * v, axis=-1, keepdims=True)
+        """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m.
+
+        Written out in components (no np.cross / keepdims sums): this runs once per RK4 stage.
+        """
+        x, y, z, vx, vy, vz = (state[..., i] for i in range(6))
+        r2 = x * x + y * y + z * z
+        # F / m = (τx, τy, 0) × r / (m |r|²); r·F = 0 by construction
+        k = 1.0 / (self.mass * r2)
+        fx, fy, fz = control[..., 1] * z * k, -control[..., 0] * z * k, (control[..., 0] * y - control[..., 1] * x) * k
         beta = self.stabilization
-        c = 0.5 * (r2 - self.length**2)
-        tension = (np.sum(v * v, axis=-1, keepdims=True) - self.gravity * r[..., 2:3] + np.sum(r * force, axis=-1, keepdims=True)
-                   + 2.0 * beta * rv + beta * beta * c) / r2
-        accel = force - tension * r
-        accel[..., 2] -= self.gravity
-        return np.concatenate([v, accel], axis=-1)
+        rv = x * vx + y * vy + z * vz
+        tension = (vx * vx + vy * vy + vz * vz - self.gravity * z + 2.0 * beta * rv + 0.5 * beta * beta * (r2 - self.length**2)) / r2
+        return np.stack([vx, vy, vz, fx - tension * x, fy - tension * y, fz - tension * z - self.gravity], axis=-1)
 
     def project(self, state: np.ndarray) -> np.ndarray:
         """Back onto the constraint: ``|r| = l`` and the velocity tangent to the sphere."""
