@@ -140,7 +140,7 @@ class SphericalPendulumSwingUp(Controller):
         n = obs[..., :3]
         omega = obs[..., 3:] * e.natural_rate
         r = n * s.length
-        v = np.cross(omega, r)
+        v = rotations.cross(omega, r)
         energy = 0.5 * s.mass * np.sum(v * v, axis=-1, keepdims=True) + s.mass * s.gravity * (s.length + r[..., 2:3])
         upright_energy = 2.0 * s.mass * s.gravity * s.length
         lz = s.mass * (r[..., 0:1] * v[..., 1:2] - r[..., 1:2] * v[..., 0:1])

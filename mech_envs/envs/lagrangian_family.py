@@ -11,7 +11,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import rotations, validation
 from mech_envs.envs.base import MechEnv
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum, draw_wedge
 from mech_envs.systems.sliding_wedge import SlidingWedge
@@ -237,7 +237,7 @@ class SphericalPendulumEnv(MechEnv):
         omega = rng.uniform(-self.initial_rate, self.initial_rate, 3)
         omega -= (omega @ n) * n
         r = self.system.length * n
-        return np.concatenate([r, np.cross(omega, r)])
+        return np.concatenate([r, rotations.cross(omega, r)])
 
     def observe(self, state):
         n = state[..., :3] / self.system.length

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import rotations, validation
 from mech_envs.systems.base import System
 
 
@@ -50,13 +50,6 @@ class SphericalPendulum(System):
         self.length = validation.positive("length", length)
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
         self.stabilization = validation.positive("stabilization", stabilization, allow_zero=True)
-
-    def torque_force(self, r: np.ndarray, control: np.ndarray) -> np.ndarray:
-        """``F = τ × r / |r|²`` (N) for the horizontal pivot torque ``control = (τx, τy)`` (N·m)."""
-        tx, ty = control[..., 0], control[..., 1]
-        x, y, z = r[..., 0], r[..., 1], r[..., 2]
-        cross = np.stack([ty * z, -tx * z, tx * y - ty * x], axis=-1)  # (τx, τy, 0) × r, written out: np.cross is slow on small arrays
-        return cross / np.sum(r * r, axis=-1, keepdims=True)
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m.
@@ -84,11 +77,11 @@ class SphericalPendulum(System):
     def angular_velocity(self, state: np.ndarray) -> np.ndarray:
         """``ω = r × v / |r|²`` (rad/s), perpendicular to the rod."""
         r, v = state[..., :3], state[..., 3:]
-        return np.cross(r, v) / np.sum(r * r, axis=-1, keepdims=True)
+        return rotations.cross(r, v) / np.sum(r * r, axis=-1, keepdims=True)
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """``L = m r × v`` about the pivot (N·m·s)."""
-        return self.mass * np.cross(state[..., :3], state[..., 3:])
+        return self.mass * rotations.cross(state[..., :3], state[..., 3:])
 
     def tilt(self, state: np.ndarray) -> np.ndarray:
         """ψ, the rod's angle from the upward vertical (rad, 0 upright, π hanging)."""
