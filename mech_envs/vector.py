@@ -88,13 +88,20 @@ class BatchedEpisodes:
         if states is not None and len(states) != rows.size:
             raise ValueError(f'options["state"] must hold {rows.size} states, got {len(states)}')
         new = np.empty((rows.size, task.system.state_dim))
+        parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
         for j, row in enumerate(rows.tolist()):
             seed = None if seeds is None else seeds[j]
             if seed is not None or self.rngs[row] is None:
                 self.rngs[row], _ = seeding.np_random(seed)
             given = None if states is None else states[j]
+            if given is not None and self.started:  # a replayed state keeps its row's episode parameters
+                drawn = {name: self.memory[name][row] for name in task.episode_parameters}
+            else:  # drawn before the state, as in MechEnv.reset
+                drawn = task.sample_episode(self.rngs[row])
+            for name, value in drawn.items():
+                parameters[name][j] = value
             new[j] = task.sample_state(self.rngs[row]) if given is None else task.system.validate_state(given)
-        memory, invariants = task.initial_memory(new), task.system.invariants(new)
+        memory, invariants = {**parameters, **task.initial_memory(new)}, task.system.invariants(new)
         if not self.started:
             if not np.array_equal(rows, self._all):
                 raise RuntimeError("the first reset must reset every sub-env")
@@ -136,7 +143,12 @@ class BatchedEpisodes:
         return self._rows(reward).astype(np.float64), self._rows(terminated).astype(bool), truncated, self._rows(bad).astype(bool), terms
 
     def observations(self) -> np.ndarray:
+        self.task.use_episode(self.memory)
         return self.task._observation(self.states)
+
+    def row_memory(self, row: int) -> dict[str, np.ndarray]:
+        """The memory of one row (e.g. to draw that sub-env with its own episode parameters)."""
+        return {k: v[row] for k, v in self.memory.items()}
 
     def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first."""
@@ -266,7 +278,11 @@ class MechVectorEnv(VectorEnv):
             return None
         if not self.episodes.started:
             raise RuntimeError("call reset() before render()")
-        frames = tuple(self.task.render_frame(s) for s in self.episodes.states[: self.render_envs])
+        frames = []
+        for row in range(self.render_envs):
+            self.task.use_episode(self.episodes.row_memory(row))
+            frames.append(self.task.render_frame(self.episodes.states[row]))
+        frames = tuple(frames)
         if self.render_mode == "rgb_array":
             return frames
         tiled = np.concatenate(frames, axis=1)

@@ -137,7 +137,10 @@ def test_vector_render_first_sub_envs(env_id):
     envs.reset(seed=0)
     frames = envs.render()
     assert len(frames) == 2 and all(f.dtype == np.uint8 and f.ndim == 3 for f in frames)
-    np.testing.assert_array_equal(frames[0], gym.make(env_id).unwrapped.render_frame(envs.states[0]))
+    for i in range(2):  # sub-env i draws what a single env reset with seed i draws
+        single = gym.make(env_id, render_mode="rgb_array")
+        single.reset(seed=i)
+        np.testing.assert_array_equal(frames[i], single.render())
 
 
 # ----- the SB3 adapter ----------------------------------------------------------------------------

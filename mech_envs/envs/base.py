@@ -54,6 +54,25 @@ class MechEnv(gym.Env):
         """The initial state distribution (one state, float64)."""
         raise NotImplementedError
 
+    #: names of the task attributes drawn anew each episode (e.g. ``("target",)``); see
+    #: :meth:`sample_episode`.  They travel in the episode's memory, one value per row, and
+    #: :meth:`use_episode` binds them before the batched hooks run, so a vector env keeps one per
+    #: sub-env while the hooks simply read ``self.target``.
+    episode_parameters: tuple[str, ...] = ()
+
+    def sample_episode(self, rng: np.random.Generator) -> dict[str, float]:
+        """Draw the episode parameters, before the initial state; none by default."""
+        return {}
+
+    def check_episode_parameter(self, name: str, value) -> float:
+        """Validate an episode parameter given as ``reset(options={name: value})``."""
+        return float(value)
+
+    def use_episode(self, memory: dict[str, np.ndarray]) -> None:
+        """Bind the episode parameters held in ``memory`` as the task's attributes."""
+        for name in self.episode_parameters:
+            setattr(self, name, memory[name])
+
     def observe(self, state: np.ndarray) -> np.ndarray:
         """Observation(s) of state(s) (..., n) -> (..., d), before clipping to the space."""
         raise NotImplementedError
@@ -111,12 +130,21 @@ class MechEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
+        if "state" in options and all(name in self._memory for name in self.episode_parameters):
+            # a replayed state keeps the episode parameters (e.g. the target) it was reached with
+            parameters = {name: self._memory[name] for name in self.episode_parameters}
+        else:
+            parameters = self.sample_episode(self.np_random)
+        for name in self.episode_parameters:
+            if name in options:
+                parameters[name] = self.check_episode_parameter(name, options[name])
         if "state" in options:
             self._state = self.system.validate_state(options["state"])
         else:
             self._state = self.sample_state(self.np_random)
         self._start_invariants = self.system.invariants(self._state)
-        self._memory = self.initial_memory(self._state)
+        self._memory = {**{k: np.asarray(v, dtype=np.float64) for k, v in parameters.items()}, **self.initial_memory(self._state)}
+        self.use_episode(self._memory)
         if self.render_mode == "human":
             self.render()
         return self._observation(self._state), self._info(self._state, {}, False)
@@ -141,6 +169,7 @@ class MechEnv(gym.Env):
         leading axes.  Where the step left the state numerically bad, that row keeps its previous
         state and memory, gets reward 0 and ``terminated = numerical_error = True``: no NaN escapes.
         """
+        self.use_episode(memory)
         new = self.system.integrate(state, self.control(action, state), self.dt, self.substeps)
         bad = np.asarray(self.numerically_bad(new))
         any_bad = bool(bad.any())
@@ -158,6 +187,7 @@ class MechEnv(gym.Env):
         """The step information of state(s) ``(..., n)``, one array per key with the leading axes:
         ``numerical_error``, ``reward_<term>``, the invariants, their ``<name>_drift`` relative to
         ``start_invariants`` (the values at reset), then :meth:`task_info`."""
+        self.use_episode(memory)
         info: dict[str, Any] = {"numerical_error": numerical_error}
         info.update({f"reward_{k}": v for k, v in terms.items()})
         now = self.system.invariants(state)

@@ -53,8 +53,8 @@ class SlidingWedgeEnv(MechEnv):
 
     ## Starting State
     ``q`` uniform in ``[0.25 L, 0.75 L]`` at rest on the incline, the wedge at rest at ``x_w = 0``;
-    the target ``q*`` uniform in ``[0.25 L, 0.75 L]``, drawn each episode; ``reset(options={"target": q*})``
-    sets it, and ``reset(options={"state": s})`` keeps the current one unless a target is given too.
+    the target ``q*`` uniform in ``[0.25 L, 0.75 L]``, drawn each episode (before the state);
+    ``reset(options={"target": q*})`` sets it; ``reset(options={"state": s})`` keeps the current one.
 
     ## Episode End
     Terminated when the ball leaves the incline (``q < 0`` or ``q > L``) or on numerical trouble;
@@ -97,17 +97,17 @@ class SlidingWedgeEnv(MechEnv):
         self.observation_space = gym.spaces.Box(-5.0, 5.0, (3,), dtype=np.float32)
         self.velocity_scale = float(np.sqrt(max(system.gravity, 1e-12) * system.incline_length))
         self.target_range = (0.25 * system.incline_length, 0.75 * system.incline_length)
-        # The target of the current episode(s): a float for one env, a (B,) array for a batch of them.
+        # The target of the current episode(s): a float for one env, a (B,) array for a batch of them
+        # (an episode parameter: MechEnv keeps it in the episode's memory and binds it here).
         self.target = 0.5 * system.incline_length
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        options = dict(options or {})
-        gym.Env.reset(self, seed=seed)  # seed first: the target comes from the same stream
-        if "target" in options:
-            self.target = validation.in_range("target", options.pop("target"), 0.0, self.system.incline_length)
-        elif "state" not in options:  # a replayed state keeps the episode's target unless given one
-            self.target = float(self.np_random.uniform(*self.target_range))
-        return super().reset(seed=None, options=options)
+    episode_parameters = ("target",)
+
+    def sample_episode(self, rng):
+        return {"target": rng.uniform(*self.target_range)}
+
+    def check_episode_parameter(self, name, value):
+        return validation.in_range(name, value, 0.0, self.system.incline_length)
 
     def sample_state(self, rng):
         return np.array([rng.uniform(*self.target_range), 0.0, 0.0, 0.0])
