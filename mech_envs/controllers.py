@@ -12,7 +12,9 @@ import numpy as np
 
 from mech_envs import rotations
 
+from mech_envs.envs.gravitation import KeplerTransferEnv, ThreeBodyStationKeepingEnv
 from mech_envs.envs.rigid_body import HeavyTopEnv, IntermediateAxisEnv, NutationDampingEnv
+from mech_envs.systems.gravitation import collinear_linearisation, elements_from_state
 
 
 class Controller:
@@ -84,7 +86,79 @@ class HeavyTopPD(Controller):
         return np.clip(torque / e.max_torque, -1.0, 1.0)
 
 
-_CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD}
+class KeplerElementFeedback(Controller):
+    """Lyapunov element feedback: full thrust down the velocity-gradient of
+    ``V = ((a - a*) / a*)² + (e - e*)²``.
+
+    Thrust changes only the velocity, so ``dV/dt = ∇_v V · a_thrust``: the direction ``-∇_v V``
+    lowers V fastest (Gauss's variational equations in disguise; cf. the Q-law of Petropoulos 2004).
+    The gradient is taken by central differences of :func:`elements_from_state`, the same element
+    map the task scores with.  The state is rebuilt from the observation in the craft's local frame
+    (the problem is symmetric about the ecliptic normal, so that frame is as good as any).
+    """
+
+    def __init__(self, env, e_weight: float = 1.0):
+        super().__init__(env)
+        self.e_weight = e_weight
+
+    def lyapunov(self, state):
+        e = self.env
+        el = elements_from_state(state, e.system.gamma)
+        inverse_a = 1.0 / el["a"]  # finite through a parabola: score a through 1/a
+        a_star, e_star = e.target_orbit
+        return (a_star * inverse_a - 1.0) ** 2 + self.e_weight * (el["e"] - e_star) ** 2
+
+    def __call__(self, obs):
+        e = self.env
+        a_star = e.target_orbit[0]
+        r = np.stack([(obs[..., 0] + 1.0) * a_star, np.zeros_like(obs[..., 0]), obs[..., 1] * a_star], axis=-1)
+        v = obs[..., 2:5] * e.speed_scale
+        step = 1e-6 * e.speed_scale
+        grad = np.zeros(v.shape)
+        for k in range(3):
+            dv = np.zeros(3)
+            dv[k] = step
+            grad[..., k] = (self.lyapunov(np.concatenate([r, v + dv], axis=-1)) - self.lyapunov(np.concatenate([r, v - dv], axis=-1))) / (2 * step)
+        norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+        return -grad / np.maximum(norm, 1e-300)
+
+
+def continuous_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Gain K of ``u = -K x`` minimising ``∫ xᵀQx + uᵀRu`` for ``x' = Ax + Bu``: the algebraic Riccati
+    equation solved through the stable invariant subspace of the Hamiltonian matrix (Laub 1979)."""
+    n = a.shape[0]
+    r_inv = np.linalg.inv(r)
+    hamiltonian = np.block([[a, -b @ r_inv @ b.T], [-q, -a.T]])
+    values, vectors = np.linalg.eig(hamiltonian)
+    stable = vectors[:, values.real < 0]
+    p = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    return r_inv @ b.T @ (0.5 * (p + p.T))
+
+
+class StationKeepingLQR(Controller):
+    """LQR about L1 on the linearised co-rotating equations (Richardson 1980; the notes' Jacobian):
+    ``δx' = A δx + B a`` with A from :func:`collinear_linearisation` (nondimensional, n = 1) and
+    ``B = [0; I]``.  Weights: position offsets of one ``radius`` and thrust of ``max_thrust`` cost the
+    same at ``thrust_weight = 1``; the saturated law still holds the default task (see the tests)."""
+
+    def __init__(self, env, position_weight: float = 1.0, velocity_weight: float = 0.0, thrust_weight: float = 1.0):
+        super().__init__(env)
+        e = self.env
+        a = collinear_linearisation(e.mu)
+        b = np.vstack([np.zeros((3, 3)), np.eye(3)])
+        q = np.diag([position_weight] * 3 + [velocity_weight] * 3) / e.radius**2
+        r = thrust_weight * np.eye(3) / (e.max_thrust / e.mean_motion**2) ** 2
+        self.gain = continuous_lqr(a, b, q, r)  # nondimensional: thrust in n² · separation
+
+    def __call__(self, obs):
+        e = self.env
+        x = np.concatenate([obs[..., :3] * e.radius, obs[..., 3:] * e.radius], axis=-1)  # nondimensional offsets
+        thrust = -x @ self.gain.T * e.mean_motion**2
+        return thrust / e.max_thrust
+
+
+_CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD,
+                KeplerTransferEnv: KeplerElementFeedback, ThreeBodyStationKeepingEnv: StationKeepingLQR}
 
 
 def classical_controller(env: gym.Env, **gains) -> Controller:

@@ -9,6 +9,8 @@ _ENVS: dict[str, tuple[str, int]] = {
     "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.rigid_body:IntermediateAxisEnv", 300),
     "mech_envs/NutationDamping-v0": ("mech_envs.envs.rigid_body:NutationDampingEnv", 300),
     "mech_envs/HeavyTop-v0": ("mech_envs.envs.rigid_body:HeavyTopEnv", 400),
+    "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.gravitation:KeplerTransferEnv", 500),
+    "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.gravitation:ThreeBodyStationKeepingEnv", 400),
 }
 
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)

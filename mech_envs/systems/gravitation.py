@@ -390,3 +390,27 @@ def planet_state(name: str, true_anomaly=0.0, gamma: float = GAMMA_SUN_AU_YR) ->
         raise ValueError(f"planet must be one of {sorted(PLANETS)}, got {name!r}")
     a, e = PLANETS[name]
     return state_from_elements(a, e, true_anomaly=true_anomaly, gamma=gamma)
+
+
+def hohmann_delta_v(r1: float, a2: float, e2: float = 0.0, gamma: float = GAMMA_SUN_AU_YR) -> float:
+    """Δv of the two-impulse Hohmann-type transfer from a circular orbit of radius ``r1`` to a coplanar
+    ellipse ``(a2, e2)`` outside it, with a half ellipse tangent to both (Vallado §6.3).
+
+    The transfer's far apsis is one of the target's apsides ``a2 (1 ∓ e2)``; the cheaper one is taken.
+    For ``e2 = 0`` this is the classical Hohmann transfer.
+    """
+    best = np.inf
+    for rt in (a2 * (1 - e2), a2 * (1 + e2)):
+        at = 0.5 * (r1 + rt)
+        v1, vt1 = np.sqrt(gamma / r1), np.sqrt(gamma * (2 / r1 - 1 / at))
+        vt2, v2 = np.sqrt(gamma * (2 / rt - 1 / at)), np.sqrt(gamma * (2 / rt - 1 / a2))
+        best = min(best, abs(vt1 - v1) + abs(v2 - vt2))
+    return float(best)
+
+
+def step_too_coarse(separation: np.ndarray, gm: np.ndarray, h: float, limit: float = 1.0) -> np.ndarray:
+    """A fixed-step close-encounter test: True where an RK4 step ``h`` spans more than ``limit`` rad of
+    the local circular-orbit angle, ``h sqrt(G m / r³) > limit`` (RK4 then loses its accuracy; raise
+    ``substeps``).  Batched over the leading axes of ``separation`` and ``gm``."""
+    with np.errstate(divide="ignore"):
+        return h * np.sqrt(gm / separation**3) > limit

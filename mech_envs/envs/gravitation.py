@@ -1,0 +1,425 @@
+"""The gravitation tasks: KeplerTransfer-v0 and ThreeBodyStationKeeping-v0.
+
+The physics is :mod:`mech_envs.systems.gravitation` (``TwoBody``, ``NBody``); this module holds only
+the tasks.  Both steer a spacecraft by a thrust acceleration whose magnitude is at most
+``max_thrust``; both count the Δv spent (``info["delta_v"]``).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+
+from mech_envs import validation
+from mech_envs.envs.base import MechEnv
+from mech_envs.render.gravitation import draw_heliocentric, draw_synodic, ellipse_points
+from mech_envs.rotations import cross
+from mech_envs.systems.gravitation import (
+    PLANETS,
+    NBody,
+    TwoBody,
+    collinear_lagrange_points,
+    elements_from_state,
+    hohmann_delta_v,
+    state_from_elements,
+    step_too_coarse,
+)
+
+
+def _unit(x: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    n = np.sqrt(np.sum(x * x, axis=-1, keepdims=True))
+    return np.where(n > 0, x / np.where(n > 0, n, 1.0), fallback)
+
+
+class _ThrustTask(MechEnv):
+    """Shared: thrust of magnitude ``max_thrust · min(|action|, 1)``, Δv bookkeeping, a render trail."""
+
+    trail_length = 300
+
+    def thrust_fraction(self, action: np.ndarray) -> np.ndarray:
+        """``|thrust| / max_thrust`` of a clipped action: ``min(|action|, 1)`` (...,)."""
+        return np.minimum(np.sqrt(np.sum(action * action, axis=-1)), 1.0)
+
+    def scaled_action(self, action: np.ndarray) -> np.ndarray:
+        """The action with its norm capped at 1: the thrust direction times ``thrust_fraction``."""
+        norm = np.sqrt(np.sum(action * action, axis=-1, keepdims=True))
+        return action / np.maximum(norm, 1.0)
+
+    def initial_memory(self, state):
+        return {"delta_v": np.zeros(state.shape[:-1])}
+
+    def step(self, action):
+        # the Δv of this step enters the memory before the base step reports it (update_memory sees
+        # only the state, not the action); a NaN action still raises inside check_action first
+        if self._state is not None:
+            spent = self.max_thrust * self.thrust_fraction(self.check_action(action)) * self.dt
+            self._memory = {**self._memory, "delta_v": self._memory["delta_v"] + spent}
+        out = super().step(action)
+        self._trail.append(self.trail_point(self._state))
+        return out
+
+    def reset(self, *, seed=None, options=None):
+        self._trail = deque(maxlen=self.trail_length)
+        out = super().reset(seed=seed, options=options)
+        self._trail.append(self.trail_point(self._state))
+        return out
+
+    def trail_point(self, state: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class KeplerTransferEnv(_ThrustTask):
+    r"""Low-thrust transfer between heliocentric orbits, by default from Earth's orbit to Mars's.
+
+    ## Description
+    A spacecraft of negligible mass moves about the Sun under the relative two-body equation (the
+    notes' eq. 5; the notes' "add equations (4)" should read *subtract*) plus its thrust ``a``:
+
+        r' = v,   v' = -γ r / |r|³ + a,   γ = 4π² AU³/yr²,
+
+    in AU and years, so that ``P² = a³`` (Kepler's third law).  Thrust changes the osculating
+    elements; the task is to reach the target's semi-major axis and eccentricity (orientation and
+    phase are free).  The thruster is weak — ``max_thrust = 1 AU/yr²`` is 1.5·10⁻⁴ m/s², an ion
+    engine — so the transfer is a spiral over a few revolutions.  The two-impulse Hohmann-type
+    transfer (``info["hohmann_delta_v"]``, 1.160 AU/yr = 5.50 km/s for the defaults) is the
+    impulsive benchmark; a continuous-thrust spiral needs somewhat more.
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``: thrust in the craft's local frame, ``a = max_thrust · â · min(|action|, 1)``.
+
+    | Num | Action | Unit |
+    |-----|--------|------|
+    | 0 | radial (away from the Sun, in the ecliptic) / max_thrust | AU/yr² / AU/yr² |
+    | 1 | along-track (ẑ × radial) / max_thrust | AU/yr² / AU/yr² |
+    | 2 | normal to the ecliptic (ẑ) / max_thrust | AU/yr² / AU/yr² |
+
+    ## Observation Space
+    ``Box(-10, 10, (9,), float32)`` (clipped), in the same local frame, with ``a*, e*`` the target
+    elements and ``v* = sqrt(γ / a*)``:
+
+    | Num | Observation |
+    |-----|-------------|
+    | 0 | ρ / a* - 1 (ρ: distance from the Sun in the ecliptic) |
+    | 1 | z / a* |
+    | 2-4 | radial, along-track, normal velocity / v* |
+    | 5 | a* / a - 1 = a* (2/r - v²/γ) - 1 (finite for any orbit, 0 on target) |
+    | 6 | e - e* |
+    | 7-8 | eccentricity vector, radial and along-track components (the orbital phase) |
+
+    ## Rewards
+    Potential-based shaping toward the target minus fuel, with terminal terms:
+    ``r = Φ(s') - Φ(s) - fuel_weight · Δv_step + success_bonus · [success] - failure_penalty · [failure]``,
+    ``Φ = -shaping_scale (|a*/a - 1| + |e - e*|)``, ``Δv_step = |a| dt`` (AU/yr).  The failure
+    penalty (10) exceeds the largest fuel cost an episode can still incur (5 yr · 1 AU/yr² · 1 = 5).
+
+    ## Starting State
+    On the start orbit (default circular, a = 1 AU) in the ecliptic, at a uniformly random phase.
+
+    ## Episode End
+    Terminated on success (``|a - a*| < a_tolerance`` and ``|e - e*| < e_tolerance``,
+    ``info["is_success"]``), on falling into the Sun (r < 0.05 AU), on escaping (r > 20 AU), or on
+    numerical trouble: a non-finite state or an RK4 step spanning more than one radian of the local
+    orbital angle, ``(dt / substeps) sqrt(γ / r³) > 1`` (``info["numerical_error"]``; raise
+    ``substeps`` for close solar passes).  Truncated after 500 steps (5 yr).
+
+    ## Arguments
+    | Argument | Default | Meaning |
+    |----------|---------|---------|
+    | start_orbit | (1.0, 0.0) | (a AU, e) of the start orbit, periapsis at a random angle |
+    | target_orbit | Mars (1.5237, 0.093) | (a AU, e) to reach; named presets in ``PLANETS`` |
+    | gamma | 4π² | G M_sun, AU³/yr² |
+    | max_thrust | 1.0 | AU/yr² at ``|action| >= 1`` (1 AU/yr² = 1.50·10⁻⁴ m/s²) |
+    | a_tolerance, e_tolerance | 0.01, 0.01 | success tolerances (AU, 1) |
+    | shaping_scale | 10 | weight of the distance to the target elements |
+    | fuel_weight | 1.0 | reward per AU/yr of Δv |
+    | success_bonus, failure_penalty | 10, 10 | terminal rewards |
+    | dt, substeps | 0.01, 10 | control period (yr), RK4 steps per control step |
+    | render_mode | None | ``"rgb_array"`` or ``"human"`` |
+
+    ## Version History
+    * v0: initial version.
+
+    ## References
+    The course notes §4.1 (eq. 5, Kepler's laws, the planets' eccentricities); Danby, *Fundamentals
+    of Celestial Mechanics* ch. 6; Vallado, *Fundamentals of Astrodynamics* §6.3 (Hohmann);
+    Standish, JPL mean elements (semi-major axes).
+
+    >>> import gymnasium as gym, mech_envs
+    >>> env = gym.make("mech_envs/KeplerTransfer-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space.shape, round(info["hohmann_delta_v"], 3)
+    ((9,), (3,), 1.16)
+    >>> obs, reward, terminated, truncated, info = env.step([0.0, 1.0, 0.0])
+    >>> round(info["delta_v"], 3), terminated
+    (0.01, False)
+    """
+
+    observation_bound = 10.0
+    sun_radius = 0.05
+    escape_radius = 20.0
+
+    def __init__(self, start_orbit=(1.0, 0.0), target_orbit=PLANETS["mars"], gamma: float = 4 * np.pi**2, max_thrust: float = 1.0,
+                 a_tolerance: float = 0.01, e_tolerance: float = 0.01, shaping_scale: float = 10.0, fuel_weight: float = 1.0,
+                 success_bonus: float = 10.0, failure_penalty: float = 10.0, dt: float = 0.01, substeps: int = 10,
+                 render_mode: str | None = None):
+        self.start_orbit = self._orbit("start_orbit", start_orbit)
+        self.target_orbit = self._orbit("target_orbit", target_orbit)
+        self.max_thrust = validation.positive("max_thrust", max_thrust, allow_zero=True)
+        self.a_tolerance = validation.positive("a_tolerance", a_tolerance)
+        self.e_tolerance = validation.positive("e_tolerance", e_tolerance)
+        self.shaping_scale = validation.positive("shaping_scale", shaping_scale, allow_zero=True)
+        self.fuel_weight = validation.positive("fuel_weight", fuel_weight, allow_zero=True)
+        self.success_bonus = validation.positive("success_bonus", success_bonus, allow_zero=True)
+        self.failure_penalty = validation.positive("failure_penalty", failure_penalty, allow_zero=True)
+        super().__init__(TwoBody(gamma), dt=dt, substeps=substeps, max_control=self.max_thrust, render_mode=render_mode)
+        b = self.observation_bound
+        self.observation_space = gym.spaces.Box(-b, b, (9,), dtype=np.float32)
+        a_star = self.target_orbit[0]
+        self.speed_scale = np.sqrt(self.system.gamma / a_star)
+        r1, e1 = self.start_orbit
+        self.hohmann_delta_v = hohmann_delta_v(r1, *self.target_orbit, gamma=self.system.gamma) if e1 == 0 and r1 < a_star * (1 - self.target_orbit[1]) else float("nan")
+
+    @staticmethod
+    def _orbit(name, orbit):
+        a, e = validation.finite_vector(name, orbit, 2)
+        if not (KeplerTransferEnv.sun_radius < a * (1 - e) and a * (1 + e) < KeplerTransferEnv.escape_radius and 0 <= e < 1):
+            raise ValueError(f"{name} must be (a, e) with 0 <= e < 1 and the orbit between 0.05 and 20 AU, got {orbit!r}")
+        return float(a), float(e)
+
+    # ----- the craft's local frame, batched ------------------------------------------------
+    @staticmethod
+    def local_frame(state: np.ndarray):
+        """Unit vectors radial (in the ecliptic), along-track (ẑ x radial), normal (ẑ), (..., 3) each."""
+        r = state[..., :3]
+        z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), r.shape)
+        radial = _unit(r * np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+        return radial, cross(z, radial), z
+
+    def distance_to_target(self, state: np.ndarray):
+        """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
+        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
+        inverse_a = 2.0 / r - np.sum(state[..., 3:] ** 2, axis=-1) / self.system.gamma
+        e = np.sqrt(np.sum(self.system.eccentricity_vector(state) ** 2, axis=-1))
+        return np.abs(self.target_orbit[0] * inverse_a - 1.0), np.abs(e - self.target_orbit[1])
+
+    def potential(self, state: np.ndarray) -> np.ndarray:
+        da, de = self.distance_to_target(state)
+        return -self.shaping_scale * (da + de)
+
+    def outcome(self, state: np.ndarray):
+        """(success, fell into the Sun, escaped), batched."""
+        el = elements_from_state(state, self.system.gamma)
+        success = (np.abs(el["a"] - self.target_orbit[0]) < self.a_tolerance) & (np.abs(el["e"] - self.target_orbit[1]) < self.e_tolerance)
+        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
+        return success, r < self.sun_radius, r > self.escape_radius
+
+    # ----- hooks ---------------------------------------------------------------------------
+    def sample_state(self, rng):
+        a, e = self.start_orbit
+        return state_from_elements(a, e, periapsis_argument=rng.uniform(0, 2 * np.pi), true_anomaly=rng.uniform(0, 2 * np.pi),
+                                   gamma=self.system.gamma)
+
+    def observe(self, state):
+        radial, along, normal = self.local_frame(state)
+        r, v = state[..., :3], state[..., 3:]
+        a_star, e_star = self.target_orbit
+        inverse_a = 2.0 / np.sqrt(np.sum(r * r, axis=-1)) - np.sum(v * v, axis=-1) / self.system.gamma
+        ecc = self.system.eccentricity_vector(state)
+        return np.stack([
+            np.sum(r * radial, axis=-1) / a_star - 1.0, r[..., 2] / a_star,
+            np.sum(v * radial, axis=-1) / self.speed_scale, np.sum(v * along, axis=-1) / self.speed_scale, v[..., 2] / self.speed_scale,
+            a_star * inverse_a - 1.0, np.sqrt(np.sum(ecc * ecc, axis=-1)) - e_star,
+            np.sum(ecc * radial, axis=-1), np.sum(ecc * along, axis=-1),
+        ], axis=-1)
+
+    def control(self, action, state):
+        radial, along, normal = self.local_frame(state)
+        a = self.scaled_action(action) * self.max_thrust
+        return a[..., :1] * radial + a[..., 1:2] * along + a[..., 2:3] * normal
+
+    def reward(self, previous, state, action):
+        shaping = self.potential(state) - self.potential(previous)
+        fuel = -self.fuel_weight * self.max_thrust * self.thrust_fraction(action) * self.dt
+        success, sun, escape = self.outcome(state)
+        terminal = self.success_bonus * success - self.failure_penalty * (sun | escape)
+        return shaping + fuel + terminal, {"shaping": shaping, "fuel": fuel, "terminal": terminal}
+
+    def is_terminal(self, state, memory):
+        success, sun, escape = self.outcome(state)
+        return success | sun | escape
+
+    def numerically_bad(self, state):
+        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
+        finite = np.all(np.isfinite(state), axis=-1)
+        return ~finite | step_too_coarse(np.where(finite, r, 1.0), self.system.gamma, self.dt / self.substeps)
+
+    def task_info(self, state, memory, terminated):
+        el = elements_from_state(state, self.system.gamma)
+        success, sun, escape = self.outcome(state)
+        return {"a": el["a"], "e": el["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": self.hohmann_delta_v,
+                "is_success": success, "fell_into_sun": sun, "escaped": escape}
+
+    def trail_point(self, state):
+        return state[:3].copy()
+
+    def render_frame(self, state):
+        el = elements_from_state(state, self.system.gamma)
+        osculating = None
+        if 0 < el["a"] and el["e"] < 1:
+            periapsis_angle = float(el["ascending_node"] + el["periapsis_argument"])
+            osculating = ellipse_points(float(el["a"]), float(el["e"]), periapsis_angle)
+        extent = 1.15 * self.target_orbit[0] * (1 + self.target_orbit[1])
+        return draw_heliocentric(state[:3], osculating, self.target_orbit, self.start_orbit, np.array(self._trail), extent)
+
+
+class ThreeBodyStationKeepingEnv(_ThrustTask):
+    r"""Hold a spacecraft at the Earth-Moon L1 point, a hyperbolic equilibrium, with minimum Δv.
+
+    ## Description
+    Three bodies under their mutual gravitation (the notes' eq. 6), integrated in the inertial frame:
+
+        r_i'' = -G Σ_{j≠i} m_j (r_i - r_j) / |r_i - r_j|³ (+ thrust a on the craft, body 3),
+
+    with the Earth and Moon (``masses = (1 - μ, μ, 0)``, μ = 0.01215, G = 1) on their circular orbit
+    of unit separation and unit mean motion.  The units: length 384,400 km, time 1/n = 4.343 days,
+    velocity 1.024 km/s, acceleration 2.73·10⁻³ m/s².  In the frame co-rotating with the primaries the
+    collinear point L1 (0.1509 from the Moon) is an equilibrium; linearised about it the in-plane
+    motion has eigenvalues ±2.93 and ±2.33i (Koon, Lo, Marsden & Ross 2011): a displacement grows
+    ×e every 0.34 time units (1.5 days) — the orbital cousin of the intermediate axis.  The Jacobi
+    constant of the craft is in ``info`` (conserved without thrust; its drift measures the integrator).
+    ``masses`` and ``gravitational_constant`` may be anything; the reset puts the primaries on their
+    circular two-body orbit and the craft at L1 of ``μ = m2 / (m1 + m2)`` (exact only for ``m3 = 0``).
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``: thrust along the co-rotating axes (x Earth → Moon, z the orbit
+    normal), ``a = max_thrust · â · min(|action|, 1)``, in units of ``n² · separation``.
+
+    ## Observation Space
+    ``Box(-10, 10, (6,), float32)`` (clipped): the craft relative to L1 in the co-rotating frame.
+
+    | Num | Observation |
+    |-----|-------------|
+    | 0-2 | (x - x_L1, y, z) / radius |
+    | 3-5 | co-rotating velocity (ẋ, ẏ, ż) / (radius · n) |
+
+    ## Rewards
+    CartPole-shaped, positive while the craft is held: ``r = 1 - 0.5 |δr| / radius - fuel_weight · |a| / max_thrust``
+    (at least 0.25 with the defaults), and the episode ends when the craft strays.
+
+    ## Starting State
+    Primaries on their circular orbit at a uniformly random phase; the craft at L1 co-rotating plus a
+    uniform random offset of ``±position_noise`` per axis (separation units) and ``±velocity_noise``
+    (n · separation).
+
+    ## Episode End
+    Terminated when ``|δr| > radius`` or the craft is inside a primary (radius 6371 km / 1737 km), or
+    on numerical trouble (a non-finite state, or an RK4 step spanning more than one radian of the
+    orbital angle about a primary: a close encounter, raise ``substeps``).  Truncated after 400 steps
+    (20 time units ≈ 87 days).  ``info["is_success"]``: held within ``radius`` so far.
+
+    ## Arguments
+    | Argument | Default | Meaning |
+    |----------|---------|---------|
+    | masses | (1 - 0.01215, 0.01215, 0) | Earth, Moon, craft (units of m1 + m2) |
+    | gravitational_constant | 1.0 | G in these units |
+    | radius | 0.01 | allowed distance from L1 (3844 km) |
+    | max_thrust | 0.03 | n² · separation (8.2·10⁻⁵ m/s²) at ``|action| >= 1`` |
+    | position_noise, velocity_noise | 1e-3, 1e-3 | initial offset ranges (384 km, 1.0 m/s) |
+    | fuel_weight | 0.25 | reward per unit thrust fraction |
+    | dt, substeps | 0.05, 10 | control period (≈ 5.2 h), RK4 steps per control step |
+    | render_mode | None | ``"rgb_array"`` or ``"human"`` |
+
+    ## Version History
+    * v0: initial version.
+
+    ## References
+    The course notes §4.2 (eq. 6); Szebehely, *Theory of Orbits* (1967) ch. 4-5; Koon, Lo, Marsden &
+    Ross, *Dynamical Systems, the Three-Body Problem and Space Mission Design* (2011) ch. 2.
+
+    >>> import gymnasium as gym, mech_envs
+    >>> env = gym.make("mech_envs/ThreeBodyStationKeeping-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space.shape, round(info["jacobi_constant"], 3)
+    ((6,), (3,), 3.188)
+    """
+
+    observation_bound = 10.0
+    primary_radii = (6371.0 / 384400.0, 1737.4 / 384400.0)  # Earth, Moon in units of the separation
+
+    def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, radius: float = 0.01,
+                 max_thrust: float = 0.03, position_noise: float = 1e-3, velocity_noise: float = 1e-3, fuel_weight: float = 0.25,
+                 dt: float = 0.05, substeps: int = 10, render_mode: str | None = None):
+        system = NBody(masses, gravitational_constant)
+        if system.n_bodies != 3 or not (system.masses[0] >= system.masses[1] > 0):
+            raise ValueError(f"masses must be (m1, m2, m3) with m1 >= m2 > 0 and m3 >= 0, got {masses!r}")
+        self.radius = validation.in_range("radius", radius, 1e-6, 0.1)
+        self.max_thrust = validation.positive("max_thrust", max_thrust, allow_zero=True)
+        self.position_noise = validation.in_range("position_noise", position_noise, 0.0, self.radius)
+        self.velocity_noise = validation.positive("velocity_noise", velocity_noise, allow_zero=True)
+        self.fuel_weight = validation.in_range("fuel_weight", fuel_weight, 0.0, 0.5)
+        super().__init__(system, dt=dt, substeps=substeps, max_control=self.max_thrust, render_mode=render_mode)
+        self.mu = system.mass_ratio
+        self.mean_motion = float(np.sqrt(system.gravitational_constant * (system.masses[0] + system.masses[1])))
+        self.l1 = np.array([collinear_lagrange_points(self.mu)[0], 0.0, 0.0])
+        b = self.observation_bound
+        self.observation_space = gym.spaces.Box(-b, b, (6,), dtype=np.float32)
+
+    def offset(self, state: np.ndarray) -> np.ndarray:
+        """The craft's co-rotating position and velocity relative to L1 (..., 6), physical units."""
+        return self.system.to_synodic(state) - np.concatenate([self.l1, np.zeros(3)])
+
+    def sample_state(self, rng):
+        r, v = self.system.circular_primaries(1.0, rng.uniform(0, 2 * np.pi))
+        x = self.system.pack(np.concatenate([r, np.zeros((1, 3))]), np.concatenate([v, np.zeros((1, 3))]))
+        noise = np.concatenate([rng.uniform(-self.position_noise, self.position_noise, 3),
+                                self.mean_motion * rng.uniform(-self.velocity_noise, self.velocity_noise, 3)])
+        return self.system.from_synodic(x, np.concatenate([self.l1, np.zeros(3)]) + noise)
+
+    def observe(self, state):
+        d = self.offset(state)
+        return np.concatenate([d[..., :3] / self.radius, d[..., 3:] / (self.radius * self.mean_motion)], axis=-1)
+
+    def control(self, action, state):
+        axes = self.system.synodic_frame(state)[2]
+        return self.max_thrust * np.einsum("...ji,...j->...i", axes, self.scaled_action(action))
+
+    def distance(self, state):
+        return np.sqrt(np.sum(self.offset(state)[..., :3] ** 2, axis=-1))
+
+    def collided(self, state):
+        sep = self.system.separations(state)
+        return (sep[..., 0, 2] < self.primary_radii[0]) | (sep[..., 1, 2] < self.primary_radii[1])
+
+    def reward(self, previous, state, action):
+        held = 1.0 - 0.5 * np.minimum(self.distance(state) / self.radius, 1.0)
+        fuel = -self.fuel_weight * self.thrust_fraction(action)
+        return held + fuel, {"held": held, "fuel": fuel}
+
+    def initial_memory(self, state):
+        return {**super().initial_memory(state), "worst_distance": self.distance(state)}
+
+    def update_memory(self, memory, state):
+        return {**memory, "worst_distance": np.maximum(memory["worst_distance"], self.distance(state))}
+
+    def is_terminal(self, state, memory):
+        return (self.distance(state) > self.radius) | self.collided(state)
+
+    def numerically_bad(self, state):
+        finite = np.all(np.isfinite(state), axis=-1)
+        sep = self.system.separations(np.where(finite[..., None], state, 1.0))
+        h = self.dt / self.substeps
+        coarse = step_too_coarse(sep[..., 0, 2], self.system.gm[0], h) | step_too_coarse(sep[..., 1, 2], self.system.gm[1], h)
+        return ~finite | coarse
+
+    def task_info(self, state, memory, terminated):
+        return {"distance_from_l1": self.distance(state), "delta_v": memory["delta_v"], "collided": self.collided(state),
+                "is_success": (memory["worst_distance"] <= self.radius) & ~terminated}
+
+    def trail_point(self, state):
+        return self.system.to_synodic(state)[:3]
+
+    def render_frame(self, state):
+        primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
+        return draw_synodic(primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], np.array(self._trail))

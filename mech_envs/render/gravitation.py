@@ -1,0 +1,60 @@
+"""Pictures of orbits: a top view of the plane of motion with conics, bodies, and trails."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mech_envs.render.canvas import Canvas
+
+SUN, PLANET, CRAFT, TARGET, OSCULATING, TRAIL, GUIDE = ((240, 170, 20), (52, 101, 164), (214, 69, 65), (46, 160, 67),
+                                                      (120, 140, 200), (235, 150, 140), (200, 200, 195))
+
+
+def ellipse_points(a: float, e: float, periapsis_angle: float = 0.0, count: int = 180) -> np.ndarray:
+    """(count, 2) points of a focal ellipse (focus at the origin) in the plane."""
+    nu = np.linspace(0.0, 2 * np.pi, count)
+    r = a * (1 - e * e) / (1 + e * np.cos(nu))
+    return np.stack([r * np.cos(nu + periapsis_angle), r * np.sin(nu + periapsis_angle)], axis=-1)
+
+
+def circle_points(centre, radius: float, count: int = 72) -> np.ndarray:
+    t = np.linspace(0.0, 2 * np.pi, count)
+    return np.asarray(centre)[:2] + radius * np.stack([np.cos(t), np.sin(t)], axis=-1)
+
+
+def draw_heliocentric(position: np.ndarray, osculating: np.ndarray | None, target: tuple[float, float], start: tuple[float, float],
+                      trail: np.ndarray, extent: float, size: int = 400) -> np.ndarray:
+    """Sun at the centre, the start and target orbits (grey, green), the craft's osculating ellipse
+    (blue, when bound), its trail (pink) and the craft (red)."""
+    canvas = Canvas(size, size, extent=extent)
+    canvas.polyline(ellipse_points(*start), GUIDE, 2.0)
+    canvas.polyline(ellipse_points(*target), TARGET, 2.0)
+    if osculating is not None:
+        canvas.polyline(osculating, OSCULATING, 1.5)
+    if len(trail) > 1:
+        canvas.polyline(trail[:, :2], TRAIL, 2.0)
+    canvas.disc(np.zeros(2), 9, SUN)
+    canvas.disc(position[:2], 5, CRAFT)
+    return canvas.image
+
+
+def draw_synodic(primaries: np.ndarray, point: np.ndarray, radius: float, craft: np.ndarray, trail: np.ndarray,
+                 radii_px=(10, 5), size: int = 400) -> np.ndarray:
+    """Two panels in the co-rotating frame: the whole system (primaries, the point, the craft), and a
+    zoom on the point with the allowed radius (green circle), the craft's trail and the craft."""
+    whole = Canvas(size, size, extent=1.25)
+    whole.polyline(circle_points(np.zeros(2), abs(primaries[1][0]), 120), GUIDE, 1.0)
+    whole.disc(primaries[0][:2], radii_px[0], PLANET)
+    whole.disc(primaries[1][:2], radii_px[1], (150, 150, 150))
+    whole.polyline(circle_points(point, radius), TARGET, 1.5)
+    whole.disc(craft[:2], 3, CRAFT)
+    zoom = Canvas(size, size, extent=1.6 * radius)
+    zoom.polyline(circle_points(np.zeros(2), radius), TARGET, 2.0)
+    zoom.line(np.array([-0.1, 0.0]) * radius, np.array([0.1, 0.0]) * radius, (30, 30, 30), 2)
+    zoom.line(np.array([0.0, -0.1]) * radius, np.array([0.0, 0.1]) * radius, (30, 30, 30), 2)
+    if len(trail) > 1:
+        zoom.polyline(trail[:, :2] - point[:2], TRAIL, 2.0)
+    zoom.disc(craft[:2] - point[:2], 5, CRAFT)
+    image = np.concatenate([whole.image, zoom.image], axis=1)
+    image[:, size - 1 : size + 1] = 120  # a divider
+    return image
