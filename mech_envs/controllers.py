@@ -12,9 +12,9 @@ import numpy as np
 
 from mech_envs import rotations
 
-from mech_envs.envs.gravitation import KeplerTransferEnv, ThreeBodyStationKeepingEnv
+from mech_envs.envs.gravitation import KeplerTransferEnv, ThreeBodyStationKeepingEnv, ThreeBodyTransferEnv
 from mech_envs.envs.rigid_body import HeavyTopEnv, IntermediateAxisEnv, NutationDampingEnv
-from mech_envs.systems.gravitation import collinear_linearisation, elements_from_state
+from mech_envs.systems.gravitation import collinear_linearisation, eccentricity_vector, periapsis_distance
 
 
 class Controller:
@@ -86,41 +86,44 @@ class HeavyTopPD(Controller):
         return np.clip(torque / e.max_torque, -1.0, 1.0)
 
 
-class KeplerElementFeedback(Controller):
-    """Lyapunov element feedback: full thrust down the velocity-gradient of
-    ``V = ((a - a*) / a*)² + (e - e*)²``.
+def element_feedback(r: np.ndarray, v: np.ndarray, gamma: float, a_target: float, e_target: float, e_weight: float = 1.0):
+    """Steepest-descent thrust direction for ``V = (a*/a - 1)² + e_weight (e - e*)²`` about a mass ``gamma``.
 
     Thrust changes only the velocity, so ``dV/dt = ∇_v V · a_thrust``: the direction ``-∇_v V``
     lowers V fastest (Gauss's variational equations in disguise; cf. the Q-law of Petropoulos 2004).
-    The gradient is taken by central differences of :func:`elements_from_state`, the same element
-    map the task scores with.  The state is rebuilt from the observation in the craft's local frame
-    (the problem is symmetric about the ecliptic normal, so that frame is as good as any).
+    ``a*/a = a* (2/r - v²/γ)`` stays finite through a parabola.  The gradient is taken by central
+    differences of :func:`eccentricity_vector`, the map the tasks score with.
+    Returns the unit direction (..., 3) and V (...,).
     """
+    def lyapunov(velocity):
+        e = np.linalg.norm(eccentricity_vector(r, velocity, gamma), axis=-1)
+        inverse_a = 2.0 / np.linalg.norm(r, axis=-1) - np.sum(velocity**2, axis=-1) / gamma
+        return (a_target * inverse_a - 1.0) ** 2 + e_weight * (e - e_target) ** 2
+
+    step = 1e-6 * np.sqrt(gamma / a_target)
+    grad = np.zeros(v.shape)
+    for k in range(3):
+        dv = np.zeros(3)
+        dv[k] = step
+        grad[..., k] = (lyapunov(v + dv) - lyapunov(v - dv)) / (2 * step)
+    return -grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-300), lyapunov(v)
+
+
+class KeplerElementFeedback(Controller):
+    """Lyapunov element feedback (:func:`element_feedback`): full thrust down the velocity gradient of
+    ``V = (a*/a - 1)² + (e - e*)²``.  The state is rebuilt from the observation in the craft's local
+    frame (the problem is symmetric about the ecliptic normal, so that frame is as good as any)."""
 
     def __init__(self, env, e_weight: float = 1.0):
         super().__init__(env)
         self.e_weight = e_weight
-
-    def lyapunov(self, state):
-        e = self.env
-        el = elements_from_state(state, e.system.gamma)
-        inverse_a = 1.0 / el["a"]  # finite through a parabola: score a through 1/a
-        a_star, e_star = e.target_orbit
-        return (a_star * inverse_a - 1.0) ** 2 + self.e_weight * (el["e"] - e_star) ** 2
 
     def __call__(self, obs):
         e = self.env
         a_star = e.target_orbit[0]
         r = np.stack([(obs[..., 0] + 1.0) * a_star, np.zeros_like(obs[..., 0]), obs[..., 1] * a_star], axis=-1)
         v = obs[..., 2:5] * e.speed_scale
-        step = 1e-6 * e.speed_scale
-        grad = np.zeros(v.shape)
-        for k in range(3):
-            dv = np.zeros(3)
-            dv[k] = step
-            grad[..., k] = (self.lyapunov(np.concatenate([r, v + dv], axis=-1)) - self.lyapunov(np.concatenate([r, v - dv], axis=-1))) / (2 * step)
-        norm = np.linalg.norm(grad, axis=-1, keepdims=True)
-        return -grad / np.maximum(norm, 1e-300)
+        return element_feedback(r, v, e.system.gamma, *e.target_orbit, self.e_weight)[0]
 
 
 def continuous_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -157,8 +160,63 @@ class StationKeepingLQR(Controller):
         return thrust / e.max_thrust
 
 
+class JacobiTransfer(Controller):
+    """A three-phase low-energy transfer steered by the Jacobi constant C and the Moon-relative orbit.
+
+    1. Escape the Earth: on the Earth's side of L1, thrust along the co-rotating velocity, which
+       lowers C fastest (``dC/dt = -2 ẋ·a``), until C is ``neck_opening`` below C(L1): the neck
+       around L1 opens.
+    2. Coast: the three-body flow carries the craft about the Earth until it wanders through the
+       neck (chaos does the steering; ballistic, no fuel).
+    3. Capture: within ``brake_radius`` of the Moon, the Kepler task's element feedback
+       (:func:`element_feedback`) about the Moon toward a circular orbit of radius ``orbit_radius``:
+       it lowers the two-body energy about the Moon without dropping the periapsis into it.  It
+       coasts once ``V < deadband``.  (It does not insist on raising C above C(L1), which would seal
+       the capture for good; in the seeded runs C stayed below it, so the capture is two-body only.)
+
+    Collision avoidance overrides all three: within ``watch_radius`` of the Moon, when the craft
+    approaches on a lunar conic whose periapsis is below ``safe_periapsis``, thrust along ``ĥ x r̂``
+    (perpendicular to the Moon-relative position, in the orbit plane): it raises the angular
+    momentum and so the periapsis.  Weak thrust needs the warning early (a 0.1 thrust displaces the
+    craft by one lunar radius in 0.3 time units).
+    """
+
+    def __init__(self, env, neck_opening: float = 0.12, brake_radius: float = 0.15, orbit_radius: float = 0.05,
+                 e_weight: float = 4.0, deadband: float = 0.02, watch_radius: float = 0.4, safe_periapsis: float = 0.015):
+        super().__init__(env)
+        self.watch_radius = watch_radius
+        self.safe_periapsis = safe_periapsis
+        self.e_weight = e_weight
+        self.neck_opening = neck_opening
+        self.brake_radius = brake_radius
+        self.orbit_radius = orbit_radius
+        self.deadband = deadband
+
+    def __call__(self, obs):
+        e = self.env
+        rho, rho_dot, jacobi = obs[..., :3], obs[..., 3:6], obs[..., 6:7]
+        moon = rho - e.moon
+        # Moon-relative inertial velocity in co-rotating axes: ẋ + ω x (ρ - ρ_Moon), ω = n ẑ
+        moon_velocity = rho_dot + np.cross(np.array([0.0, 0.0, e.mean_motion]), moon)
+        escape = rho_dot / np.maximum(np.linalg.norm(rho_dot, axis=-1, keepdims=True), 1e-12)
+        capture, lyapunov = element_feedback(moon, moon_velocity, e.system.gm[1], self.orbit_radius, 0.0, self.e_weight)
+        near_moon = np.linalg.norm(moon, axis=-1, keepdims=True) < self.brake_radius
+        burn_out = (rho[..., :1] < e.l1[0]) & (jacobi > -self.neck_opening)  # on the Earth's side of L1
+        burn_in = near_moon & (lyapunov[..., None] > self.deadband)
+        thrust = np.where(burn_out, escape, 0.0) + np.where(burn_in, capture, 0.0)
+        distance = np.linalg.norm(moon, axis=-1, keepdims=True)
+        approaching = np.sum(moon * moon_velocity, axis=-1, keepdims=True) < 0
+        low = periapsis_distance(moon, moon_velocity, e.system.gm[1])[..., None] < self.safe_periapsis
+        h = np.cross(moon, moon_velocity)
+        h = np.where(np.linalg.norm(h, axis=-1, keepdims=True) > 1e-12, h, np.array([0.0, 0.0, 1.0]))  # head-on: any normal
+        sideways = np.cross(h, moon)
+        sideways /= np.maximum(np.linalg.norm(sideways, axis=-1, keepdims=True), 1e-300)
+        return np.where((distance < self.watch_radius) & approaching & low, sideways, thrust)
+
+
 _CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD,
-                KeplerTransferEnv: KeplerElementFeedback, ThreeBodyStationKeepingEnv: StationKeepingLQR}
+                KeplerTransferEnv: KeplerElementFeedback, ThreeBodyStationKeepingEnv: StationKeepingLQR,
+                ThreeBodyTransferEnv: JacobiTransfer}
 
 
 def classical_controller(env: gym.Env, **gains) -> Controller:

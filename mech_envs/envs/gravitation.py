@@ -23,6 +23,7 @@ from mech_envs.systems.gravitation import (
     collinear_lagrange_points,
     elements_from_state,
     hohmann_delta_v,
+    closest_approach,
     state_from_elements,
     step_too_coarse,
 )
@@ -213,7 +214,9 @@ class KeplerTransferEnv(_ThrustTask):
         el = elements_from_state(state, self.system.gamma)
         success = (np.abs(el["a"] - self.target_orbit[0]) < self.a_tolerance) & (np.abs(el["e"] - self.target_orbit[1]) < self.e_tolerance)
         r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
-        return success, r < self.sun_radius, r > self.escape_radius
+        # inside the Sun's floor now or on a conic that plunges below it before the next step
+        sun = closest_approach(state[..., :3], state[..., 3:], self.system.gamma, self.dt) < self.sun_radius
+        return success, sun, r > self.escape_radius
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
@@ -251,9 +254,10 @@ class KeplerTransferEnv(_ThrustTask):
         return success | sun | escape
 
     def numerically_bad(self, state):
-        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
         finite = np.all(np.isfinite(state), axis=-1)
-        return ~finite | step_too_coarse(np.where(finite, r, 1.0), self.system.gamma, self.dt / self.substeps)
+        state = np.where(finite[..., None], state, 1.0)
+        closest = closest_approach(state[..., :3], state[..., 3:], self.system.gamma, self.dt)
+        return ~finite | step_too_coarse(np.maximum(closest, self.sun_radius), self.system.gamma, self.dt / self.substeps)
 
     def task_info(self, state, memory, terminated):
         el = elements_from_state(state, self.system.gamma)
@@ -274,7 +278,62 @@ class KeplerTransferEnv(_ThrustTask):
         return draw_heliocentric(state[:3], osculating, self.target_orbit, self.start_orbit, np.array(self._trail), extent)
 
 
-class ThreeBodyStationKeepingEnv(_ThrustTask):
+class _EarthMoonTask(_ThrustTask):
+    """Shared by the Earth-Moon tasks: the three-body system with the primaries on their circular
+    orbit, thrust along the co-rotating axes, collisions with the primaries, the close-encounter test."""
+
+    observation_bound = 10.0
+    primary_radii = (6371.0 / 384400.0, 1737.4 / 384400.0)  # Earth, Moon in units of the separation
+
+    def __init__(self, masses, gravitational_constant, max_thrust, dt, substeps, render_mode):
+        system = NBody(masses, gravitational_constant)
+        if system.n_bodies != 3 or not (system.masses[0] >= system.masses[1] > 0):
+            raise ValueError(f"masses must be (m1, m2, m3) with m1 >= m2 > 0 and m3 >= 0, got {masses!r}")
+        self.max_thrust = validation.positive("max_thrust", max_thrust, allow_zero=True)
+        super().__init__(system, dt=dt, substeps=substeps, max_control=self.max_thrust, render_mode=render_mode)
+        self.mu = system.mass_ratio
+        self.mean_motion = float(np.sqrt(system.gravitational_constant * (system.masses[0] + system.masses[1])))
+        self.l1 = np.array([collinear_lagrange_points(self.mu)[0], 0.0, 0.0])
+        self.moon = np.array([1.0 - self.mu, 0.0, 0.0])  # in the co-rotating frame
+
+    def primaries_state(self, phase: float) -> np.ndarray:
+        """A state with the primaries on their circular orbit at ``phase`` and the craft at the origin."""
+        r, v = self.system.circular_primaries(1.0, phase)
+        return self.system.pack(np.concatenate([r, np.zeros((1, 3))]), np.concatenate([v, np.zeros((1, 3))]))
+
+    def control(self, action, state):
+        axes = self.system.synodic_frame(state)[2]
+        return self.max_thrust * np.einsum("...ji,...j->...i", axes, self.scaled_action(action))
+
+    def relative_to_primary(self, state, primary: int):
+        r, v = self.system.positions(state), self.system.velocities(state)
+        return r[..., 2, :] - r[..., primary, :], v[..., 2, :] - v[..., primary, :]
+
+    def closest_approaches(self, state):
+        """The craft's closest expected approach to the Earth and to the Moon before the next step."""
+        return [closest_approach(*self.relative_to_primary(state, k), self.system.gm[k], self.dt) for k in (0, 1)]
+
+    def collided(self, state):
+        """Inside a primary now, or on a two-body conic that plunges into it before the next step."""
+        earth, moon = self.closest_approaches(state)
+        return (earth < self.primary_radii[0]) | (moon < self.primary_radii[1])
+
+    def numerically_bad(self, state):
+        """Non-finite, or an RK4 step too coarse for the closest approach to a primary above its
+        surface now or within the next step (:func:`step_too_coarse`, a one-radian limit)."""
+        finite = np.all(np.isfinite(state), axis=-1)
+        closest = self.closest_approaches(np.where(finite[..., None], state, 1.0))
+        h = self.dt / self.substeps
+        coarse = np.zeros(finite.shape, dtype=bool)
+        for k in (0, 1):
+            coarse |= step_too_coarse(np.maximum(closest[k], self.primary_radii[k]), self.system.gm[k], h)
+        return ~finite | coarse
+
+    def trail_point(self, state):
+        return self.system.to_synodic(state)[:3]
+
+
+class ThreeBodyStationKeepingEnv(_EarthMoonTask):
     r"""Hold a spacecraft at the Earth-Moon L1 point, a hyperbolic equilibrium, with minimum Δv.
 
     ## Description
@@ -345,24 +404,14 @@ class ThreeBodyStationKeepingEnv(_ThrustTask):
     ((6,), (3,), 3.188)
     """
 
-    observation_bound = 10.0
-    primary_radii = (6371.0 / 384400.0, 1737.4 / 384400.0)  # Earth, Moon in units of the separation
-
     def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, radius: float = 0.01,
                  max_thrust: float = 0.03, position_noise: float = 1e-3, velocity_noise: float = 1e-3, fuel_weight: float = 0.25,
                  dt: float = 0.05, substeps: int = 10, render_mode: str | None = None):
-        system = NBody(masses, gravitational_constant)
-        if system.n_bodies != 3 or not (system.masses[0] >= system.masses[1] > 0):
-            raise ValueError(f"masses must be (m1, m2, m3) with m1 >= m2 > 0 and m3 >= 0, got {masses!r}")
         self.radius = validation.in_range("radius", radius, 1e-6, 0.1)
-        self.max_thrust = validation.positive("max_thrust", max_thrust, allow_zero=True)
         self.position_noise = validation.in_range("position_noise", position_noise, 0.0, self.radius)
         self.velocity_noise = validation.positive("velocity_noise", velocity_noise, allow_zero=True)
         self.fuel_weight = validation.in_range("fuel_weight", fuel_weight, 0.0, 0.5)
-        super().__init__(system, dt=dt, substeps=substeps, max_control=self.max_thrust, render_mode=render_mode)
-        self.mu = system.mass_ratio
-        self.mean_motion = float(np.sqrt(system.gravitational_constant * (system.masses[0] + system.masses[1])))
-        self.l1 = np.array([collinear_lagrange_points(self.mu)[0], 0.0, 0.0])
+        super().__init__(masses, gravitational_constant, max_thrust, dt, substeps, render_mode)
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (6,), dtype=np.float32)
 
@@ -371,8 +420,7 @@ class ThreeBodyStationKeepingEnv(_ThrustTask):
         return self.system.to_synodic(state) - np.concatenate([self.l1, np.zeros(3)])
 
     def sample_state(self, rng):
-        r, v = self.system.circular_primaries(1.0, rng.uniform(0, 2 * np.pi))
-        x = self.system.pack(np.concatenate([r, np.zeros((1, 3))]), np.concatenate([v, np.zeros((1, 3))]))
+        x = self.primaries_state(rng.uniform(0, 2 * np.pi))
         noise = np.concatenate([rng.uniform(-self.position_noise, self.position_noise, 3),
                                 self.mean_motion * rng.uniform(-self.velocity_noise, self.velocity_noise, 3)])
         return self.system.from_synodic(x, np.concatenate([self.l1, np.zeros(3)]) + noise)
@@ -381,16 +429,8 @@ class ThreeBodyStationKeepingEnv(_ThrustTask):
         d = self.offset(state)
         return np.concatenate([d[..., :3] / self.radius, d[..., 3:] / (self.radius * self.mean_motion)], axis=-1)
 
-    def control(self, action, state):
-        axes = self.system.synodic_frame(state)[2]
-        return self.max_thrust * np.einsum("...ji,...j->...i", axes, self.scaled_action(action))
-
     def distance(self, state):
         return np.sqrt(np.sum(self.offset(state)[..., :3] ** 2, axis=-1))
-
-    def collided(self, state):
-        sep = self.system.separations(state)
-        return (sep[..., 0, 2] < self.primary_radii[0]) | (sep[..., 1, 2] < self.primary_radii[1])
 
     def reward(self, previous, state, action):
         held = 1.0 - 0.5 * np.minimum(self.distance(state) / self.radius, 1.0)
@@ -406,20 +446,171 @@ class ThreeBodyStationKeepingEnv(_ThrustTask):
     def is_terminal(self, state, memory):
         return (self.distance(state) > self.radius) | self.collided(state)
 
-    def numerically_bad(self, state):
-        finite = np.all(np.isfinite(state), axis=-1)
-        sep = self.system.separations(np.where(finite[..., None], state, 1.0))
-        h = self.dt / self.substeps
-        coarse = step_too_coarse(sep[..., 0, 2], self.system.gm[0], h) | step_too_coarse(sep[..., 1, 2], self.system.gm[1], h)
-        return ~finite | coarse
-
     def task_info(self, state, memory, terminated):
         return {"distance_from_l1": self.distance(state), "delta_v": memory["delta_v"], "collided": self.collided(state),
                 "is_success": (memory["worst_distance"] <= self.radius) & ~terminated}
 
-    def trail_point(self, state):
-        return self.system.to_synodic(state)[:3]
-
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
         return draw_synodic(primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], np.array(self._trail))
+
+
+class ThreeBodyTransferEnv(_EarthMoonTask):
+    r"""Steer a low-thrust spacecraft from a high Earth orbit into a bound orbit about the Moon.
+
+    ## Description
+    The three-body system of :class:`ThreeBodyStationKeepingEnv` (the notes' eq. 6, integrated in
+    the inertial frame, Earth and Moon on their circular orbit, nondimensional units: length
+    384,400 km, time 4.343 days).  The craft starts on a circular prograde orbit about the Earth of
+    radius ``start_radius`` (0.25 = 96,100 km).  Its Jacobi constant ``C`` (``info``) then lies far
+    above ``C(L1) = 3.1883``: the zero-velocity surface seals it in the Earth's realm.  Thrust along the
+    co-rotating velocity lowers C at the rate ``dC/dt = -2 ẋ·a``; once C is below C(L1) the neck
+    around L1 opens and the chaotic three-body flow can carry the craft into the Moon's realm — a
+    low-energy, chaos-assisted route (Koon, Lo, Marsden & Ross 2011, ch. 3; SMART-1, 2003-2004, flew a
+    low-thrust version of it).  There, thrust against the Moon-relative velocity makes the craft's
+    two-body energy about the Moon negative; raising C above C(L1) as well would close the neck behind
+    it for good (the Moon's realm is then sealed by the zero-velocity surface).
+    ``max_thrust = 0.1`` (2.7·10⁻⁴ m/s²) is of SMART-1's order.
+
+    ## Action Space
+    ``Box(-1, 1, (3,), float32)``: thrust along the co-rotating axes (x Earth → Moon, z the orbit
+    normal), ``a = max_thrust · â · min(|action|, 1)``, in units of ``n² · separation``.
+
+    ## Observation Space
+    ``Box(-10, 10, (8,), float32)`` (clipped), in the co-rotating frame (barycentric):
+
+    | Num | Observation |
+    |-----|-------------|
+    | 0-2 | craft position (x, y, z), separation units |
+    | 3-5 | craft co-rotating velocity, n · separation |
+    | 6 | C - C(L1), the Jacobi constant relative to L1's |
+    | 7 | ε_Moon / (μ / capture_radius): two-body energy about the Moon (negative = bound) |
+
+    ## Rewards
+    ``r = Φ(s') - Φ(s) - fuel_weight · |a| dt + capture_reward · [captured] - failure_penalty · [failure]``,
+    with ``Φ = -shaping_scale · min(d_Moon, 2)`` (potential-based shaping toward the Moon) and
+    "captured" = within ``capture_radius`` of the Moon with ε_Moon < 0.  Holding the capture for the
+    ``hold_steps`` that success needs earns ``capture_reward · hold_steps`` (10).  The failure
+    penalty (10) exceeds the largest fuel cost still to come (4 = 40 · 0.1 · 1).  The reward is a
+    function of the transition alone; the hold counter lives in the episode memory.
+
+    ## Starting State
+    Primaries at a uniformly random phase; the craft on the circular Earth orbit of radius
+    ``start_radius`` (two-body speed about the Earth) at a uniformly random angle, in the Moon's plane.
+
+    ## Episode End
+    Terminated on success (captured for ``hold_steps`` consecutive steps, ``info["is_success"]``), on
+    hitting the Earth or the Moon (``info["collided"]``), on escape (more than 3 separations from the
+    barycentre) or on numerical trouble (a non-finite state, or an RK4 step spanning more than one
+    radian of the orbital angle about a primary: raise ``substeps`` for close passes).  Truncated
+    after 2000 steps (40 time units ≈ 174 days).
+
+    ## Arguments
+    | Argument | Default | Meaning |
+    |----------|---------|---------|
+    | masses | (1 - 0.01215, 0.01215, 0) | Earth, Moon, craft (units of m1 + m2) |
+    | gravitational_constant | 1.0 | G in these units |
+    | start_radius | 0.25 | radius of the initial circular Earth orbit (separation units) |
+    | capture_radius | 0.1 | distance from the Moon that counts as arrived (38,440 km) |
+    | hold_steps | 100 | consecutive captured steps for success (2 time units ≈ 8.7 days) |
+    | max_thrust | 0.1 | n² · separation at ``|action| >= 1`` |
+    | shaping_scale | 10 | weight of the distance to the Moon in Φ |
+    | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.024 km/s) |
+    | capture_reward, failure_penalty | 0.1, 10 | reward per captured step; failure penalty |
+    | dt, substeps | 0.02, 10 | control period (≈ 2.1 h), RK4 steps per control step |
+    | render_mode | None | ``"rgb_array"`` or ``"human"`` |
+
+    ## Version History
+    * v0: initial version.
+
+    ## References
+    The course notes §4.2 (eq. 6); Szebehely, *Theory of Orbits* (1967) ch. 4 (Jacobi integral,
+    zero-velocity surfaces); Koon, Lo, Marsden & Ross (2011) ch. 2-3; Racca et al., "SMART-1 mission
+    description", Planet. Space Sci. 50 (2002).
+
+    >>> import gymnasium as gym, mech_envs
+    >>> env = gym.make("mech_envs/ThreeBodyTransfer-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, bool(obs[6] > 0)
+    ((8,), True)
+    """
+
+    escape_distance = 3.0
+
+    def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, start_radius: float = 0.25,
+                 capture_radius: float = 0.1, hold_steps: int = 100, max_thrust: float = 0.1, shaping_scale: float = 10.0,
+                 fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 10.0,
+                 dt: float = 0.02, substeps: int = 10, render_mode: str | None = None):
+        self.start_radius = validation.in_range("start_radius", start_radius, 0.02, 0.6)
+        self.capture_radius = validation.in_range("capture_radius", capture_radius, 0.005, 0.5)
+        self.hold_steps = validation.integer_at_least("hold_steps", hold_steps, 1)
+        self.shaping_scale = validation.positive("shaping_scale", shaping_scale, allow_zero=True)
+        self.fuel_weight = validation.positive("fuel_weight", fuel_weight, allow_zero=True)
+        self.capture_reward = validation.positive("capture_reward", capture_reward, allow_zero=True)
+        self.failure_penalty = validation.positive("failure_penalty", failure_penalty, allow_zero=True)
+        super().__init__(masses, gravitational_constant, max_thrust, dt, substeps, render_mode)
+        self.jacobi_l1 = float(self.jacobi_at_rest(self.l1))
+        self.observation_space = gym.spaces.Box(-self.observation_bound, self.observation_bound, (8,), dtype=np.float32)
+
+    # ----- the craft relative to the Moon, batched ----------------------------------------
+    def jacobi_at_rest(self, point: np.ndarray) -> float:
+        """Jacobi constant of a craft at rest at a co-rotating point (``2Ω``)."""
+        return self.system.jacobi_constant(self.system.from_synodic(self.primaries_state(0.0), np.concatenate([point, np.zeros(3)])))
+
+    def moon_relative(self, state: np.ndarray):
+        """The craft's distance from the Moon and its two-body energy about it, ``½|v - v_M|² - G m2 / d``."""
+        r, v = self.system.positions(state), self.system.velocities(state)
+        dr, dv = r[..., 2, :] - r[..., 1, :], v[..., 2, :] - v[..., 1, :]
+        d = np.sqrt(np.sum(dr * dr, axis=-1))
+        return d, 0.5 * np.sum(dv * dv, axis=-1) - self.system.gm[1] / d
+
+    def captured(self, state):
+        d, energy = self.moon_relative(state)
+        return (d < self.capture_radius) & (energy < 0)
+
+    def escaped(self, state):
+        origin = self.system.synodic_frame(state)[0]
+        return np.sqrt(np.sum((self.system.positions(state)[..., 2, :] - origin) ** 2, axis=-1)) > self.escape_distance
+
+    def potential(self, state):
+        return -self.shaping_scale * np.minimum(self.moon_relative(state)[0], 2.0)
+
+    # ----- hooks ---------------------------------------------------------------------------
+    def sample_state(self, rng):
+        x = self.primaries_state(rng.uniform(0, 2 * np.pi))
+        r, v = self.system.positions(x), self.system.velocities(x)
+        angle = rng.uniform(0, 2 * np.pi)
+        speed = np.sqrt(self.system.gm[0] / self.start_radius)
+        r[2] = r[0] + self.start_radius * np.array([np.cos(angle), np.sin(angle), 0.0])
+        v[2] = v[0] + speed * np.array([-np.sin(angle), np.cos(angle), 0.0])  # prograde, like the Moon
+        return self.system.pack(r, v)
+
+    def observe(self, state):
+        _, energy = self.moon_relative(state)
+        extra = np.stack([self.system.jacobi_constant(state) - self.jacobi_l1, energy / (self.system.gm[1] / self.capture_radius)], axis=-1)
+        return np.concatenate([self.system.to_synodic(state), extra], axis=-1)
+
+    def reward(self, previous, state, action):
+        shaping = self.potential(state) - self.potential(previous)
+        fuel = -self.fuel_weight * self.max_thrust * self.thrust_fraction(action) * self.dt
+        failure = self.collided(state) | self.escaped(state)
+        terminal = self.capture_reward * self.captured(state) - self.failure_penalty * failure
+        return shaping + fuel + terminal, {"shaping": shaping, "fuel": fuel, "terminal": terminal}
+
+    def initial_memory(self, state):
+        return {**super().initial_memory(state), "held": np.zeros(state.shape[:-1], dtype=np.int64)}
+
+    def update_memory(self, memory, state):
+        return {**memory, "held": np.where(self.captured(state), memory["held"] + 1, 0)}
+
+    def is_terminal(self, state, memory):
+        return (memory["held"] >= self.hold_steps) | self.collided(state) | self.escaped(state)
+
+    def task_info(self, state, memory, terminated):
+        d, energy = self.moon_relative(state)
+        return {"distance_from_moon": d, "moon_energy": energy, "captured_steps": memory["held"], "delta_v": memory["delta_v"],
+                "collided": self.collided(state), "escaped": self.escaped(state), "is_success": memory["held"] >= self.hold_steps}
+
+    def render_frame(self, state):
+        primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])
+        return draw_synodic(primaries, self.moon, self.capture_radius, self.system.to_synodic(state)[:3], np.array(self._trail))

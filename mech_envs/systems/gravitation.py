@@ -303,8 +303,7 @@ class TwoBody(System):
 
     def eccentricity_vector(self, state: np.ndarray) -> np.ndarray:
         """Laplace-Runge-Lenz vector / γ: ``e = v x h / γ - r / |r|``, pointing to periapsis."""
-        r, v = state[..., :3], state[..., 3:]
-        return cross(v, cross(r, v)) / self.gamma - r / _norm(r)[..., None]
+        return eccentricity_vector(state[..., :3], state[..., 3:], self.gamma)
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state),
@@ -323,13 +322,19 @@ class TwoBody(System):
         return state_from_elements(gamma=self.gamma, **elements)
 
 
+def eccentricity_vector(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
+    """``e = v x (r x v) / γ - r / |r|`` (..., 3) of the conic through relative position r and velocity v."""
+    return cross(v, cross(r, v)) / gamma - r / _norm(r)[..., None]
+
+
 def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray]:
     """Classical elements of a relative state (..., 6), batched.
 
     Returns ``a`` (semi-major axis, ``-γ / 2ε``; negative for hyperbolae, inf for a parabola),
     ``e``, ``inclination``, ``ascending_node`` Ω, ``periapsis_argument`` ω, ``true_anomaly`` ν (rad).
     Where they are undefined the conventions are: Ω = 0 for an equatorial orbit (the node line is
-    then the x axis), ω = 0 for a circular one (ν is then measured from the node line).
+    then the x axis), ω = 0 for a circular one (ν is then measured from the node line), and the
+    plane normal ẑ for a radial orbit (h = 0).
     """
     r, v = state[..., :3], state[..., 3:]
     h = cross(r, v)
@@ -338,9 +343,10 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     energy = 0.5 * np.sum(v * v, axis=-1) - gamma / rn
     with np.errstate(divide="ignore"):
         a = -gamma / (2.0 * energy)
-    e_vec = cross(v, h) / gamma - r / rn[..., None]
+    e_vec = eccentricity_vector(r, v, gamma)
     e = _norm(e_vec)
-    h_hat = h / h_norm[..., None]
+    radial = h_norm == 0  # a radial (degenerate) orbit: take the plane normal as z
+    h_hat = np.where(radial[..., None], np.array([0.0, 0.0, 1.0]), h / np.where(radial, 1.0, h_norm)[..., None])
     inclination = np.arctan2(np.hypot(h[..., 0], h[..., 1]), h[..., 2])
     node = np.stack([-h[..., 1], h[..., 0], np.zeros_like(h_norm)], axis=-1)
     node_norm = _norm(node)
@@ -414,3 +420,26 @@ def step_too_coarse(separation: np.ndarray, gm: np.ndarray, h: float, limit: flo
     ``substeps``).  Batched over the leading axes of ``separation`` and ``gm``."""
     with np.errstate(divide="ignore"):
         return h * np.sqrt(gm / separation**3) > limit
+
+
+def periapsis_distance(rel_r: np.ndarray, rel_v: np.ndarray, gm) -> np.ndarray:
+    """Periapsis ``q = p / (1 + e)`` of the two-body conic about a mass ``gm`` through the relative
+    position and velocity (..., 3): ``p = |r x v|² / gm``, e from the eccentricity vector."""
+    h = cross(rel_r, rel_v)
+    return np.sum(h * h, axis=-1) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
+
+
+def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.ndarray:
+    """The smallest distance from a mass ``gm`` expected before ``dt`` elapses, on the two-body conic.
+
+    A check at the end of each control step misses a periapsis pass (or a plunge) between two
+    checks, and RK4 may fling the body out of a pass it cannot resolve with garbage energy.  So look
+    ahead: if the body approaches and the gap to periapsis ``q`` closes within ``2 dt`` at the current
+    radial speed (gravity only speeds the fall up; the factor 2 covers that), the answer is ``q``;
+    otherwise the current distance.
+    """
+    r = _norm(rel_r)
+    radial_speed = np.sum(rel_r * rel_v, axis=-1) / r
+    q = periapsis_distance(rel_r, rel_v, gm)
+    imminent = (radial_speed < 0) & (r - q < -2.0 * radial_speed * dt)
+    return np.where(imminent, np.minimum(q, r), r)
