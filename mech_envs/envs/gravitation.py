@@ -322,11 +322,12 @@ class _EarthMoonTask(_ThrustTask):
         """Non-finite, or an RK4 step too coarse for the closest approach to a primary above its
         surface now or within the next step (:func:`step_too_coarse`, a one-radian limit)."""
         finite = np.all(np.isfinite(state), axis=-1)
-        closest = self.closest_approaches(np.where(finite[..., None], state, 1.0))
-        h = self.dt / self.substeps
-        coarse = np.zeros(finite.shape, dtype=bool)
-        for k in (0, 1):
-            coarse |= step_too_coarse(np.maximum(closest[k], self.primary_radii[k]), self.system.gm[k], h)
+        with np.errstate(invalid="ignore", divide="ignore"):  # non-finite rows are flagged anyway
+            closest = self.closest_approaches(state)
+            h = self.dt / self.substeps
+            coarse = np.zeros(finite.shape, dtype=bool)
+            for k in (0, 1):
+                coarse |= step_too_coarse(np.maximum(closest[k], self.primary_radii[k]), self.system.gm[k], h)
         return ~finite | coarse
 
     def trail_point(self, state):
