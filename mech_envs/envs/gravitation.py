@@ -125,6 +125,14 @@ class KeplerTransferEnv(_ThrustTask):
     orbital angle, ``(dt / substeps) sqrt(γ / r³) > 1`` (``info["numerical_error"]``; raise
     ``substeps`` for close solar passes).  Truncated after 500 steps (5 yr).
 
+    ``info`` carries the specific energy, angular momentum and eccentricity vector and their drifts
+    since reset (changed by thrust; conserved without it: 9·10⁻¹² relative energy drift over the
+    500 uncontrolled steps).  A drift is relative to the start value with a 10⁻¹² floor, so the
+    drift of a vector that starts at zero (the eccentricity vector of the circular start orbit) is
+    not meaningful; read the absolute values instead.  The picture shows the start orbit (grey), the
+    target ellipse (green, periapsis drawn along x: its orientation is free), the osculating orbit
+    (blue), the trail (pink) and the craft (red).
+
     ## Arguments
     | Argument | Default | Meaning |
     |----------|---------|---------|
@@ -180,7 +188,9 @@ class KeplerTransferEnv(_ThrustTask):
         a_star = self.target_orbit[0]
         self.speed_scale = np.sqrt(self.system.gamma / a_star)
         r1, e1 = self.start_orbit
-        self.hohmann_delta_v = hohmann_delta_v(r1, *self.target_orbit, gamma=self.system.gamma) if e1 == 0 and r1 < a_star * (1 - self.target_orbit[1]) else float("nan")
+        # the impulsive benchmark is defined from a circular start orbit inside the target's periapsis
+        outward = e1 == 0 and r1 < a_star * (1 - self.target_orbit[1])
+        self.hohmann_delta_v = hohmann_delta_v(r1, *self.target_orbit, gamma=self.system.gamma) if outward else float("nan")
 
     @staticmethod
     def _orbit(name, orbit):
@@ -379,6 +389,11 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
     orbital angle about a primary: a close encounter, raise ``substeps``).  Truncated after 400 steps
     (20 time units ≈ 87 days).  ``info["is_success"]``: held within ``radius`` so far.
 
+    ``info`` carries energy, linear and angular momentum, the Jacobi constant and their drifts since
+    reset (2·10⁻¹¹ relative Jacobi drift uncontrolled until the craft strays; the linear momentum
+    starts at ~10⁻¹⁷ and its relative drift against the 10⁻¹² floor is not meaningful).  The picture
+    shows the co-rotating system (Earth, Moon, L1's circle) and a zoom on L1 with the trail.
+
     ## Arguments
     | Argument | Default | Meaning |
     |----------|---------|---------|
@@ -492,8 +507,10 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     with ``Φ = -shaping_scale · min(d_Moon, 2)`` (potential-based shaping toward the Moon) and
     "captured" = within ``capture_radius`` of the Moon with ε_Moon < 0.  Holding the capture for the
     ``hold_steps`` that success needs earns ``capture_reward · hold_steps`` (10).  The failure
-    penalty (10) exceeds the largest fuel cost still to come (4 = 40 · 0.1 · 1).  The reward is a
-    function of the transition alone; the hold counter lives in the episode memory.
+    penalty (20) exceeds the largest fuel cost still to come (4 = 40 · 0.1 · 1) plus the shaping
+    gained by flying into the Moon from the start orbit (at most 10 · 1.25), so a crash never
+    pays.  The reward is a function of the transition alone; the hold counter lives in the
+    episode memory.
 
     ## Starting State
     Primaries at a uniformly random phase; the craft on the circular Earth orbit of radius
@@ -517,7 +534,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     | max_thrust | 0.1 | n² · separation at ``|action| >= 1`` |
     | shaping_scale | 10 | weight of the distance to the Moon in Φ |
     | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.024 km/s) |
-    | capture_reward, failure_penalty | 0.1, 10 | reward per captured step; failure penalty |
+    | capture_reward, failure_penalty | 0.1, 20 | reward per captured step; failure penalty |
     | dt, substeps | 0.02, 10 | control period (≈ 2.1 h), RK4 steps per control step |
     | render_mode | None | ``"rgb_array"`` or ``"human"`` |
 
@@ -540,7 +557,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, start_radius: float = 0.25,
                  capture_radius: float = 0.1, hold_steps: int = 100, max_thrust: float = 0.1, shaping_scale: float = 10.0,
-                 fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 10.0,
+                 fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 20.0,
                  dt: float = 0.02, substeps: int = 10, render_mode: str | None = None):
         self.start_radius = validation.in_range("start_radius", start_radius, 0.02, 0.6)
         self.capture_radius = validation.in_range("capture_radius", capture_radius, 0.005, 0.5)
