@@ -139,7 +139,7 @@ def continuous_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -
 
 
 class StationKeepingLQR(Controller):
-    """LQR about L1 on the linearised co-rotating equations (Richardson 1980; the notes' Jacobian):
+    """LQR about L1 on the linearised co-rotating equations (Richardson 1980; Koon et al. 2011 §2.6):
     ``δx' = A δx + B a`` with A from :func:`collinear_linearisation` (nondimensional, n = 1) and
     ``B = [0; I]``.  Weights: position offsets of one ``radius`` and thrust of ``max_thrust`` cost the
     same at ``thrust_weight = 1``; the saturated law still holds the default task (see the tests)."""

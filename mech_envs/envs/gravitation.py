@@ -353,8 +353,8 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         r_i'' = -G Σ_{j≠i} m_j (r_i - r_j) / |r_i - r_j|³ (+ thrust a on the craft, body 3),
 
     with the Earth and Moon (``masses = (1 - μ, μ, 0)``, μ = 0.01215, G = 1) on their circular orbit
-    of unit separation and unit mean motion.  The units: length 384,400 km, time 1/n = 4.343 days,
-    velocity 1.024 km/s, acceleration 2.73·10⁻³ m/s².  In the frame co-rotating with the primaries the
+    of unit separation and unit mean motion.  The units: length 384,400 km, time 1/n = 4.348 days,
+    velocity 1.023 km/s, acceleration 2.73·10⁻³ m/s².  In the frame co-rotating with the primaries the
     collinear point L1 (0.1509 from the Moon) is an equilibrium; linearised about it the in-plane
     motion has eigenvalues ±2.93 and ±2.33i (Koon, Lo, Marsden & Ross 2011): a displacement grows
     ×e every 0.34 time units (1.5 days) — the orbital cousin of the intermediate axis.  The Jacobi
@@ -477,7 +477,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     ## Description
     The three-body system of :class:`ThreeBodyStationKeepingEnv` (the notes' eq. 6, integrated in
     the inertial frame, Earth and Moon on their circular orbit, nondimensional units: length
-    384,400 km, time 4.343 days).  The craft starts on a circular prograde orbit about the Earth of
+    384,400 km, time 4.348 days).  The craft starts on a circular prograde orbit about the Earth of
     radius ``start_radius`` (0.25 = 96,100 km).  Its Jacobi constant ``C`` (``info``) then lies far
     above ``C(L1) = 3.1883``: the zero-velocity surface seals it in the Earth's realm.  Thrust along the
     co-rotating velocity lowers C at the rate ``dC/dt = -2 ẋ·a``; once C is below C(L1) the neck
@@ -533,7 +533,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     | hold_steps | 100 | consecutive captured steps for success (2 time units ≈ 8.7 days) |
     | max_thrust | 0.1 | n² · separation at ``|action| >= 1`` |
     | shaping_scale | 10 | weight of the distance to the Moon in Φ |
-    | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.024 km/s) |
+    | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.023 km/s) |
     | capture_reward, failure_penalty | 0.1, 20 | reward per captured step; failure penalty |
     | dt, substeps | 0.02, 10 | control period (≈ 2.1 h), RK4 steps per control step |
     | render_mode | None | ``"rgb_array"`` or ``"human"`` |
