@@ -11,7 +11,7 @@ _ENVS: dict[str, tuple[str, int]] = {
     "mech_envs/HeavyTop-v0": ("mech_envs.envs.rigid_body:HeavyTopEnv", 400),
     "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.gravitation:KeplerTransferEnv", 500),
     "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.gravitation:ThreeBodyStationKeepingEnv", 400),
-    "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.gravitation:ThreeBodyTransferEnv", 2000),
+    "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.gravitation:ThreeBodyTransferEnv", 4000),
 }
 
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)

@@ -507,7 +507,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     with ``Φ = -shaping_scale · min(d_Moon, 2)`` (potential-based shaping toward the Moon) and
     "captured" = within ``capture_radius`` of the Moon with ε_Moon < 0.  Holding the capture for the
     ``hold_steps`` that success needs earns ``capture_reward · hold_steps`` (10).  The failure
-    penalty (20) exceeds the largest fuel cost still to come (4 = 40 · 0.1 · 1) plus the shaping
+    penalty (25) exceeds the largest fuel cost still to come (8 = 80 · 0.1 · 1) plus the shaping
     gained by flying into the Moon from the start orbit (at most 10 · 1.25), so a crash never
     pays.  The reward is a function of the transition alone; the hold counter lives in the
     episode memory.
@@ -521,7 +521,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     hitting the Earth or the Moon (``info["collided"]``), on escape (more than 3 separations from the
     barycentre) or on numerical trouble (a non-finite state, or an RK4 step spanning more than one
     radian of the orbital angle about a primary: raise ``substeps`` for close passes).  Truncated
-    after 2000 steps (40 time units ≈ 174 days).
+    after 4000 steps (80 time units ≈ 348 days; SMART-1's spiral took 14 months).
 
     ## Arguments
     | Argument | Default | Meaning |
@@ -534,7 +534,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     | max_thrust | 0.1 | n² · separation at ``|action| >= 1`` |
     | shaping_scale | 10 | weight of the distance to the Moon in Φ |
     | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.023 km/s) |
-    | capture_reward, failure_penalty | 0.1, 20 | reward per captured step; failure penalty |
+    | capture_reward, failure_penalty | 0.1, 25 | reward per captured step; failure penalty |
     | dt, substeps | 0.02, 10 | control period (≈ 2.1 h), RK4 steps per control step |
     | render_mode | None | ``"rgb_array"`` or ``"human"`` |
 
@@ -557,7 +557,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, start_radius: float = 0.25,
                  capture_radius: float = 0.1, hold_steps: int = 100, max_thrust: float = 0.1, shaping_scale: float = 10.0,
-                 fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 20.0,
+                 fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 25.0,
                  dt: float = 0.02, substeps: int = 10, render_mode: str | None = None):
         self.start_radius = validation.in_range("start_radius", start_radius, 0.02, 0.6)
         self.capture_radius = validation.in_range("capture_radius", capture_radius, 0.005, 0.5)
