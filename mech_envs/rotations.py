@@ -8,12 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` on the last axis; written out because ``np.cross`` costs ~3x more on small arrays."""
-    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
-    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
+from mech_envs.arrays import cross, norm  # noqa: F401  (rotations.cross/norm: used here, and by tasks)
 
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -38,7 +33,7 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 def normalize(q: np.ndarray) -> np.ndarray:
     """Project onto the unit sphere (removes the integrator's slow drift of |q|)."""
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / norm(q)[..., None]
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:

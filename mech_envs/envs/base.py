@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import arrays, validation
 from mech_envs.systems.base import System, relative_drift
 
 
@@ -78,13 +78,19 @@ class MechEnv(gym.Env):
         """Bookkeeping after a step reached ``state``."""
         return memory
 
+    def record_action(self, memory: dict[str, np.ndarray], action: np.ndarray) -> dict[str, np.ndarray]:
+        """Bookkeeping of the clipped action(s) a step applies (e.g. the Δv or fuel it spends), before
+        :meth:`update_memory`; none by default.  Batched like the other hooks, so that a vector env
+        keeps it per row (an override of ``step`` would not be seen by the vector envs)."""
+        return memory
+
     def is_terminal(self, state: np.ndarray, memory: dict[str, np.ndarray]) -> np.ndarray:
         """Task failure or completion (terminates the episode); never by default."""
         return np.zeros(state.shape[:-1], dtype=bool)
 
     def numerically_bad(self, state: np.ndarray) -> np.ndarray:
         """States the integrator cannot be trusted on; non-finite ones by default."""
-        return ~np.all(np.isfinite(state), axis=-1)
+        return ~arrays.all_finite(state)
 
     def task_info(self, state: np.ndarray, memory: dict[str, np.ndarray], terminated: np.ndarray) -> dict[str, np.ndarray]:
         """Extra per-step information of the task (e.g. ``is_success``), batched."""
@@ -119,19 +125,47 @@ class MechEnv(gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         action = self.check_action(action)
-        previous = self._state
-        new = self.system.integrate(previous, self.control(action, previous), self.dt, self.substeps)
-        if self.numerically_bad(new):
-            terms = {"numerical_error": True}
-            obs = self._observation(previous)
-            return obs, 0.0, True, False, self._info(previous, terms, True)
-        self._state = new
-        reward, terms = self.reward(previous, new, action)
-        self._memory = self.update_memory(self._memory, new)
-        terminated = bool(self.is_terminal(new, self._memory))
+        state, memory, reward, terminated, bad, terms = self.transition(self._state, self._memory, action)
+        self._state, self._memory = state, memory
+        if bad:  # the step was discarded: no reward terms, the last good state stays
+            return self._observation(state), 0.0, True, False, self._info(state, {}, True, numerical_error=True)
         if self.render_mode == "human":
             self.render()
-        return self._observation(new), float(reward), terminated, False, self._info(new, terms, terminated)
+        return self._observation(state), float(reward), bool(terminated), False, self._info(state, terms, terminated)
+
+    # ----- the batched step core, shared with mech_envs.vector and mech_envs.sb3 --------------
+    def transition(self, state: np.ndarray, memory: dict[str, np.ndarray], action: np.ndarray):
+        """One control step of state(s) ``(..., n)`` under clipped action(s) ``(..., m)``.
+
+        Returns ``(state, memory, reward, terminated, numerical_error, terms)``, all batched over the
+        leading axes.  Where the step left the state numerically bad, that row keeps its previous
+        state and memory, gets reward 0 and ``terminated = numerical_error = True``: no NaN escapes.
+        """
+        new = self.system.integrate(state, self.control(action, state), self.dt, self.substeps)
+        bad = np.asarray(self.numerically_bad(new))
+        any_bad = bool(bad.any())
+        if any_bad:
+            new = np.where(bad[..., None], state, new)
+        reward, terms = self.reward(state, new, action)
+        updated = self.update_memory(self.record_action(memory, action), new)
+        if any_bad:
+            updated = {k: np.where(_expand(bad, v), memory[k], v) for k, v in updated.items()}
+            reward = np.where(bad, 0.0, reward)
+        terminated = np.asarray(self.is_terminal(new, updated)) | bad
+        return new, updated, reward, terminated, bad, terms
+
+    def batched_info(self, state, memory, start_invariants, terms, terminated, numerical_error) -> dict[str, np.ndarray]:
+        """The step information of state(s) ``(..., n)``, one array per key with the leading axes:
+        ``numerical_error``, ``reward_<term>``, the invariants, their ``<name>_drift`` relative to
+        ``start_invariants`` (the values at reset), then :meth:`task_info`."""
+        info: dict[str, Any] = {"numerical_error": numerical_error}
+        info.update({f"reward_{k}": v for k, v in terms.items()})
+        now = self.system.invariants(state)
+        info.update(now)
+        drift = relative_drift(now, start_invariants, self.system.vector_invariants)
+        info.update({f"{k}_drift": v for k, v in drift.items()})
+        info.update(self.task_info(state, memory, terminated))
+        return info
 
     def check_action(self, action) -> np.ndarray:
         """The action as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""
@@ -147,17 +181,10 @@ class MechEnv(gym.Env):
         space = self.observation_space
         return np.clip(self.observe(state), space.low, space.high).astype(np.float32)
 
-    def _info(self, state: np.ndarray, terms: dict, terminated: bool) -> dict[str, Any]:
-        info: dict[str, Any] = {"numerical_error": bool(terms.pop("numerical_error", False))}
-        info.update({f"reward_{k}": float(v) for k, v in terms.items()})
-        now = self.system.invariants(state)
-        for key, value in now.items():
-            info[key] = value if np.ndim(value) else float(value)
-        drift = relative_drift(now, self._start_invariants, self.system.vector_invariants)
-        info.update({f"{k}_drift": float(v) for k, v in drift.items()})
-        for key, value in self.task_info(state, self._memory, np.asarray(terminated)).items():
-            info[key] = np.asarray(value).item() if np.ndim(value) == 0 else value  # Python float / bool
-        return info
+    def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
+        """:meth:`batched_info` of the one state, scalars as Python floats and bools."""
+        info = self.batched_info(state, self._memory, self._start_invariants, terms, np.asarray(terminated), np.asarray(numerical_error))
+        return {k: _scalar(v) for k, v in info.items()}
 
     def render(self):
         if self.render_mode is None:
@@ -179,3 +206,15 @@ class MechEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _scalar(value):
+    """A 0-d array or numpy scalar as the Python float/bool/int it holds; arrays unchanged."""
+    if isinstance(value, np.ndarray):
+        return value.item() if value.ndim == 0 else value
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``mask`` (leading axes) with trailing unit axes to broadcast against ``value``."""
+    return mask.reshape(mask.shape + (1,) * (np.ndim(value) - mask.ndim))

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from mech_envs import rotations, validation
+from mech_envs import fast as fast_path
+from mech_envs import arrays, rotations, validation
 from mech_envs.systems.base import System
+from mech_envs.systems import rigid_body_fast
 
 
 class RigidBody(System):
@@ -76,6 +78,15 @@ class RigidBody(System):
         """Renormalise the quaternion (once per control step)."""
         return np.concatenate([rotations.normalize(state[..., :4]), state[..., 4:]], axis=-1)
 
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.rigid_body_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        out = rigid_body_fast.integrate(rows, controls, self.inertia, self.mgR, self.torque_frame == "inertial", float(dt), int(substeps))
+        return out.reshape(lead + (7,))
+
     @staticmethod
     def vertical_in_body(q: np.ndarray) -> np.ndarray:
         """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (the third row of R(q))."""
@@ -91,7 +102,7 @@ class RigidBody(System):
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
         """``T = ½ Σ I_i w_i²`` (J)."""
-        return 0.5 * np.sum(self.inertia * state[..., 4:] ** 2, axis=-1)
+        return 0.5 * arrays.sum_last(self.inertia * state[..., 4:] ** 2)
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
         """``V = M g R cos θ`` (J), θ the inclination of body axis 3; zero at the fixed point's level."""
