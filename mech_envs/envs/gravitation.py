@@ -51,14 +51,13 @@ class _ThrustTask(MechEnv):
     def initial_memory(self, state):
         return {"delta_v": np.zeros(state.shape[:-1])}
 
+    def record_action(self, memory, action):
+        """The Δv of the step, ``max_thrust · min(|action|, 1) · dt``, added up per episode."""
+        return {**memory, "delta_v": memory["delta_v"] + self.max_thrust * self.thrust_fraction(action) * self.dt}
+
     def step(self, action):
-        # the Δv of this step enters the memory before the base step reports it (update_memory sees
-        # only the state, not the action); a NaN action still raises inside check_action first
-        if self._state is not None:
-            spent = self.max_thrust * self.thrust_fraction(self.check_action(action)) * self.dt
-            self._memory = {**self._memory, "delta_v": self._memory["delta_v"] + spent}
         out = super().step(action)
-        self._trail.append(self.trail_point(self._state))
+        self._trail.append(self.trail_point(self._state))  # for the picture only
         return out
 
     def reset(self, *, seed=None, options=None):
@@ -69,6 +68,12 @@ class _ThrustTask(MechEnv):
 
     def trail_point(self, state: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def trail(self) -> np.ndarray:
+        """The recent trail points (k, 3) of this env's episode; empty where the frame is drawn from a
+        state alone (a vector env renders sub-env states without stepping this env)."""
+        points = getattr(self, "_trail", ())
+        return np.array(points) if len(points) else np.zeros((0, 3))
 
 
 class KeplerTransferEnv(_ThrustTask):
@@ -272,7 +277,7 @@ class KeplerTransferEnv(_ThrustTask):
     def task_info(self, state, memory, terminated):
         el = elements_from_state(state, self.system.gamma)
         success, sun, escape = self.outcome(state)
-        return {"a": el["a"], "e": el["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": self.hohmann_delta_v,
+        return {"a": el["a"], "e": el["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": np.full(el["a"].shape, self.hohmann_delta_v),
                 "is_success": success, "fell_into_sun": sun, "escaped": escape}
 
     def trail_point(self, state):
@@ -285,7 +290,7 @@ class KeplerTransferEnv(_ThrustTask):
             periapsis_angle = float(el["ascending_node"] + el["periapsis_argument"])
             osculating = ellipse_points(float(el["a"]), float(el["e"]), periapsis_angle)
         extent = 1.15 * self.target_orbit[0] * (1 + self.target_orbit[1])
-        return draw_heliocentric(state[:3], osculating, self.target_orbit, self.start_orbit, np.array(self._trail), extent)
+        return draw_heliocentric(state[:3], osculating, self.target_orbit, self.start_orbit, self.trail(), extent)
 
 
 class _EarthMoonTask(_ThrustTask):
@@ -468,7 +473,7 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
-        return draw_synodic(primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], np.array(self._trail))
+        return draw_synodic(primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], self.trail())
 
 
 class ThreeBodyTransferEnv(_EarthMoonTask):
@@ -631,4 +636,4 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])
-        return draw_synodic(primaries, self.moon, self.capture_radius, self.system.to_synodic(state)[:3], np.array(self._trail))
+        return draw_synodic(primaries, self.moon, self.capture_radius, self.system.to_synodic(state)[:3], self.trail())
