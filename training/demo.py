@@ -26,7 +26,7 @@ from training import evaluate
 from training.train import train
 
 ENV_ID = "mech_envs/IntermediateAxis-v0"
-DEMO_TIMESTEPS = 200_000
+DEMO_TIMESTEPS = 300_000
 
 
 def spin_history(policy, seed: int, frames: bool, **env_kwargs) -> dict:
