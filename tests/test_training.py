@@ -103,3 +103,14 @@ def test_rl_zoo3_trains_on_our_envs_with_our_yaml(tmp_path):
     result = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert list(tmp_path.glob("ppo/mech_envs-IntermediateAxis-v0_1/*.zip"))
+
+
+def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
+    from training import sweep
+
+    sweep.main(["--env", ENV, "--algo", "ppo", "--trials", "2", "--parallel", "2", "--timesteps", "256", "--episodes", "1",
+                "--num-cpus", "2", "--out", str(tmp_path)])
+    trials = json.loads((tmp_path / "IntermediateAxis-v0_ppo_trials.json").read_text())
+    assert len(trials) == 2 and all("learning_rate" in t["params"] for t in trials)
+    best = hyperparams.load("ppo", ENV, tmp_path / "IntermediateAxis-v0_ppo.yml")
+    assert best["n_steps"] in (64, 128, 256, 512) and best["policy"] == "MlpPolicy"
