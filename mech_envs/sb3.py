@@ -46,6 +46,7 @@ class MechSB3VecEnv(VecEnv):
         self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
         super().__init__(self.episodes.num_envs, self.task.observation_space, self.task.action_space)
         self._actions: np.ndarray | None = None
+        self._window = None
 
     @property
     def system(self):
@@ -104,12 +105,33 @@ class MechSB3VecEnv(VecEnv):
         return dicts
 
     def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
         self.task.close()
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        return [self.task.render_frame(s) for s in self.episodes.states]
+        return self.episodes.frames(range(self.num_envs))
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """The sub-envs' pictures tiled into one (``"rgb_array"``), or shown in one window (``"human"``)."""
+        from stable_baselines3.common.vec_env.base_vec_env import tile_images
+
+        mode = mode or self.render_mode
+        if mode is None:
+            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human"')
+            return None
+        tiled = tile_images(self.episodes.frames(range(self.num_envs)))
+        if mode == "rgb_array":
+            return tiled
+        if self._window is None:
+            from mech_envs.render.canvas import Window
+
+            self._window = Window(f"{type(self.task).__name__} x {self.num_envs}", tiled.shape[1], tiled.shape[0], self.task.metadata["render_fps"])
+        self._window.show(tiled)
+        return None
 
     def _indices(self, indices) -> list[int]:
         if indices is None:

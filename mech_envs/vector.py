@@ -150,6 +150,16 @@ class BatchedEpisodes:
         """The memory of one row (e.g. to draw that sub-env with its own episode parameters)."""
         return {k: v[row] for k, v in self.memory.items()}
 
+    def frames(self, rows) -> list[np.ndarray]:
+        """Pictures of ``rows``, each drawn with its own episode parameters bound."""
+        if not self.started:
+            raise RuntimeError("call reset() before render()")
+        out = []
+        for row in rows:
+            self.task.use_episode(self.row_memory(row))
+            out.append(self.task.render_frame(self.states[row]))
+        return out
+
     def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first."""
         if rows is None:
@@ -276,13 +286,7 @@ class MechVectorEnv(VectorEnv):
         if self.render_mode is None:
             gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human"')
             return None
-        if not self.episodes.started:
-            raise RuntimeError("call reset() before render()")
-        frames = []
-        for row in range(self.render_envs):
-            self.task.use_episode(self.episodes.row_memory(row))
-            frames.append(self.task.render_frame(self.episodes.states[row]))
-        frames = tuple(frames)
+        frames = tuple(self.episodes.frames(range(self.render_envs)))
         if self.render_mode == "rgb_array":
             return frames
         tiled = np.concatenate(frames, axis=1)

@@ -114,6 +114,8 @@ def test_reset_to_given_state(env_id):
         env.reset(options={"state": s[:-1]})
     with pytest.raises(ValueError, match="state"):
         env.reset(options={"state": np.full_like(s, np.nan)})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"sate": s})
 
 
 @pytest.mark.filterwarnings("ignore:.*render_mode")

@@ -248,6 +248,27 @@ def test_task_parameters_validated(env_id, kwargs, match):
         gym.make(env_id, **kwargs)
 
 
+def test_lost_or_unresolvable_spin_ends_the_episode():
+    env = gym.make("mech_envs/IntermediateAxis-v0")
+    env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 0.3, 0.0]})  # braked to 30 % of the spin: no reward for that
+    assert env.step(np.zeros(3))[2] is True
+    env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 0.0, 0.0]})
+    obs, reward, terminated, *_ = env.step(np.zeros(3))
+    assert terminated and reward < 0
+    with pytest.raises(ValueError, match="substeps"):
+        gym.make("mech_envs/IntermediateAxis-v0", spin_rate=300.0)
+    env = gym.make("mech_envs/IntermediateAxis-v0", spin_rate=300.0, substeps=100)
+    env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 3000.0, 0.0]})  # spun up past what 100 substeps resolve
+    assert env.step(np.zeros(3))[4]["numerical_error"] is True
+
+
+def test_heavy_top_without_spin_observes_finite_values():
+    env = gym.make("mech_envs/HeavyTop-v0")
+    obs, _ = env.reset(options={"state": [1.0, 0, 0, 0, 0, 0, 0]})
+    obs2, reward, *_ = env.step(np.zeros(2))
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(obs2)) and np.isfinite(reward)
+
+
 def test_non_unit_quaternion_state_rejected():
     env = gym.make("mech_envs/IntermediateAxis-v0")
     with pytest.raises(ValueError, match="unit quaternion"):

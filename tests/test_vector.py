@@ -233,3 +233,19 @@ def test_action_bookkeeping_is_kept_per_row():
         done = terminated | truncated
         most = max(most, info["effort"].max())
     assert most > 1.0  # the bookkeeping ran, and was reset with the episodes
+
+
+@pytest.mark.parametrize("env_id", ["mech_envs/SlidingWedge-v0", "mech_envs/IntermediateAxis-v0"])
+def test_sb3_adapter_renders_each_row_with_its_own_episode(env_id):
+    venv = mech_envs.make_sb3_vec_env(env_id, 3, seed=0, render_mode="rgb_array")
+    venv.reset()
+    images = venv.get_images()
+    for i in range(3):
+        single = gym.make(env_id, render_mode="rgb_array")
+        single.reset(seed=i)
+        np.testing.assert_array_equal(images[i], single.render())
+    assert venv.render().ndim == 3
+    human = mech_envs.make_sb3_vec_env(env_id, 2, seed=0, render_mode="human")
+    human.reset()
+    assert human.render() is None
+    human.close()

@@ -130,6 +130,9 @@ class MechEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
+        unknown = set(options) - {"state", *self.episode_parameters}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; known: {['state', *self.episode_parameters]}")
         if "state" in options and all(name in self._memory for name in self.episode_parameters):
             # a replayed state keeps the episode parameters (e.g. the target) it was reached with
             parameters = {name: self._memory[name] for name in self.episode_parameters}

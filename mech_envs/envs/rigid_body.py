@@ -16,20 +16,36 @@ from mech_envs.systems.rigid_body import RigidBody
 
 
 def spin_angle(w: np.ndarray, axis: int) -> np.ndarray:
-    """Angle (rad) between the angular velocity and body axis ``+axis``; a flipped spin is π."""
+    """Angle (rad) between the angular velocity and body axis ``+axis``; a flipped spin (and no spin
+    at all) is π."""
     norm = arrays.norm(w)
-    cos = np.divide(w[..., axis], norm, out=np.ones_like(norm), where=norm > 0)
+    cos = np.divide(w[..., axis], norm, out=np.full(np.shape(norm), -1.0), where=norm > 0)
     return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+MAX_TURN_PER_SUBSTEP = 0.5  # rad; RK4's local error grows as (|w| h)^5: past this it is no integrator
+
+
+def step_too_coarse(env: MechEnv, state: np.ndarray) -> np.ndarray:
+    """Rows whose spin turns the body by more than 0.5 rad in one RK4 substep (or are non-finite)."""
+    finite = arrays.all_finite(state)
+    turn = arrays.norm(np.where(finite[..., None], state, 0.0)[..., 4:]) * (env.dt / env.substeps)
+    return ~finite | (turn > MAX_TURN_PER_SUBSTEP)
 
 
 class _RigidBodyTask(MechEnv):
     """Shared by the free-body tasks: observation ``w / spin_rate``, box rendering."""
+
+    numerically_bad = step_too_coarse
 
     observation_bound = 2.0  # |w| / spin_rate beyond this is clipped (documented in each env)
 
     def __init__(self, system: RigidBody, spin_rate: float, **kwargs):
         super().__init__(system, **kwargs)
         self.spin_rate = validation.positive("spin_rate", spin_rate)
+        if self.spin_rate * self.dt / self.substeps > MAX_TURN_PER_SUBSTEP:
+            raise ValueError(f"spin_rate * dt / substeps = {self.spin_rate * self.dt / self.substeps:.3g} rad exceeds "
+                             f"{MAX_TURN_PER_SUBSTEP} rad per RK4 substep: raise substeps (or lower spin_rate)")
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (3,), dtype=np.float32)
 
@@ -83,8 +99,11 @@ class IntermediateAxisEnv(_RigidBodyTask):
     ``w2 = spin_rate (1 + u)``, ``u`` uniform in ``±perturbation``.
 
     ## Episode End
-    Terminated when θ > ``max_angle`` (the body has begun to tumble) or on numerical trouble
-    (``info["numerical_error"]``); truncated after 300 steps (30 s) by ``gym.make``.
+    Terminated when θ > ``max_angle`` (the body has begun to tumble), when ``|w| < min_spin ·
+    spin_rate`` (the spin has been braked away: holding a slower spin is easier, since λ ∝ Ω, so it
+    must not pay), or on numerical trouble (``info["numerical_error"]``; including an RK4 substep that
+    turns the body by more than 0.5 rad, ``|w| dt / substeps > 0.5``: raise ``substeps`` for faster
+    spins); truncated after 300 steps (30 s) by ``gym.make``.
     ``info["is_success"]``: θ has stayed below ``success_angle`` (5°) all episode.
 
     ## Arguments
@@ -95,6 +114,7 @@ class IntermediateAxisEnv(_RigidBodyTask):
     | perturbation | 0.02 | initial rate perturbation, fraction of spin_rate |
     | max_torque | 0.005 | torque per axis at ``|action| = 1``, N·m |
     | max_angle | 20° | θ (rad) at which the episode terminates |
+    | min_spin | 0.5 | ``|w| / spin_rate`` below which the episode terminates |
     | success_angle | 5° | θ (rad) that must never be exceeded for ``is_success`` |
     | action_cost | 0.01 | weight of ``|action|²`` in the reward |
     | dt, substeps | 0.1, 10 | control period (s) and RK4 steps per control step |
@@ -118,7 +138,7 @@ class IntermediateAxisEnv(_RigidBodyTask):
 
     def __init__(self, inertia=(0.5, 1 / 3, 0.25), spin_rate: float = 1.0, perturbation: float = 0.02, max_torque: float = 0.005,
                  max_angle: float = np.radians(20.0), success_angle: float = np.radians(5.0), action_cost: float = 0.01,
-                 dt: float = 0.1, substeps: int = 10, render_mode: str | None = None):
+                 min_spin: float = 0.5, dt: float = 0.1, substeps: int = 10, render_mode: str | None = None):
         system = RigidBody(inertia)
         i1, i2, i3 = system.inertia
         if not (i1 > i2 > i3 or i1 < i2 < i3):
@@ -128,6 +148,7 @@ class IntermediateAxisEnv(_RigidBodyTask):
         self.max_angle = validation.in_range("max_angle", max_angle, 1e-6, np.pi)
         self.success_angle = validation.in_range("success_angle", success_angle, 0.0, np.pi)
         self.action_cost = validation.positive("action_cost", action_cost, allow_zero=True)
+        self.min_spin = validation.in_range("min_spin", min_spin, 0.0, 1.0)
         super().__init__(system, spin_rate, dt=dt, substeps=substeps, max_control=self.max_torque, render_mode=render_mode)
 
     def sample_state(self, rng):
@@ -141,7 +162,8 @@ class IntermediateAxisEnv(_RigidBodyTask):
         return alignment + effort, {"alignment": alignment, "action": effort}
 
     def is_terminal(self, state, memory):
-        return spin_angle(state[..., 4:], 1) > self.max_angle
+        w = state[..., 4:]
+        return (spin_angle(w, 1) > self.max_angle) | (arrays.norm(w) < self.min_spin * self.spin_rate)
 
     def initial_memory(self, state):
         return {"worst_angle": spin_angle(state[..., 4:], 1)}
@@ -341,6 +363,7 @@ class HeavyTopEnv(MechEnv):
 
     theta_scale = 0.25
     fall_inclination = np.radians(80.0)
+    numerically_bad = step_too_coarse
 
     def __init__(self, inertia=(5.5625e-5, 5.5625e-5, 3.125e-5), mass: float = 0.1, com_distance: float = 0.02, gravity: float = 9.81,
                  spin_rate: float = 200.0, initial_inclination=(np.radians(15.0), np.radians(45.0)), target_inclination: float = np.radians(30.0),
@@ -382,8 +405,11 @@ class HeavyTopEnv(MechEnv):
         h = self.system.inertia[2] * w3
         c = i1 * np.cos(theta)
         disc = np.sqrt(np.maximum(h * h - 4.0 * c * self.system.mgR, 0.0))
-        # the slow root in the cancellation-free form 2 M g R / (h + sqrt(h² - 4 c M g R))
-        return 2.0 * self.system.mgR / (h + disc)
+        # the slow root in the cancellation-free form 2 M g R / (h + sqrt(h² - 4 c M g R)); a top that
+        # no longer spins (h + disc -> 0) has no steady precession: report 0 rather than inf
+        denominator = h + disc
+        safe = np.where(denominator > 0.0, denominator, 1.0)
+        return np.where(denominator > 0.0, 2.0 * self.system.mgR / safe, 0.0)
 
     def observe(self, state):
         theta, e3, e_theta, e_phi = self.nodal_frame(state)

@@ -98,7 +98,7 @@ class Window:
         except ImportError as err:  # pragma: no cover - depends on the installation
             raise ImportError('render_mode="human" needs pygame: pip install "mech_envs[render]"') from err
         self._pygame = pygame
-        pygame.init()
+        pygame.display.init()  # the display only: no audio device is needed (or opened)
         pygame.display.set_caption(title)
         self._screen = pygame.display.set_mode((width, height))
         self._clock = pygame.time.Clock()
