@@ -42,25 +42,34 @@ def run_job(env_id: str, algo: str, seed: int, timesteps: int | None, n_envs: in
             "commit": record["commit"], "results": summary["results"]}
 
 
-def dispatch(jobs: list[tuple], address: str | None, num_cpus: int | None) -> list[dict]:
-    """Run ``run_job(*job)`` for every job through Ray, with a progress bar."""
+def start_ray(address: str | None, num_cpus: int | None):
+    """A local Ray (``num_cpus``, default all) or the cluster at ``address``, which gets this checkout
+    shipped as the jobs' working directory (``training/`` is not part of the installed package)."""
     import ray
-    from tqdm import tqdm
 
-    # a cluster gets this checkout shipped as the job's working directory; a local Ray shares it already
     runtime_env = None if address is None else {"working_dir": str(pathlib.Path(__file__).parents[1]), "excludes": [".venv", "runs", ".git"]}
     ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False, log_to_driver=False, runtime_env=runtime_env)
-    remote = ray.remote(num_cpus=1)(run_job)
-    pending = {remote.remote(*job): job for job in jobs}
-    results = []
-    with tqdm(total=len(jobs), desc="benchmark jobs") as bar:
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                results.append(ray.get(ref))
-                pending.pop(ref)
-                bar.update()
-    ray.shutdown()
+    return ray
+
+
+def dispatch(jobs: list[tuple], address: str | None, num_cpus: int | None) -> list[dict]:
+    """Run ``run_job(*job)`` for every job through Ray, with a progress bar."""
+    from tqdm import tqdm
+
+    ray = start_ray(address, num_cpus)
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        pending = {remote.remote(*job): job for job in jobs}
+        results = []
+        with tqdm(total=len(jobs), desc="benchmark jobs") as bar:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    results.append(ray.get(ref))
+                    pending.pop(ref)
+                    bar.update()
+    finally:
+        ray.shutdown()
     return results
 
 

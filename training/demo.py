@@ -2,7 +2,7 @@
 
     make demo            # = python -m training.demo --out runs/demo
 
-1. trains PPO on IntermediateAxis-v0 (``training.train``; a few minutes on 2 CPU cores);
+1. trains PPO on IntermediateAxis-v0 (``training.train``; about a minute on 2 CPU cores);
 2. evaluates the agent, zero torque, random torque and the classical saturated PD law on the same
    seeded episodes (``training.evaluate``): ``report.md``, ``eval.json``, ``learning_curve.png``,
    ``trajectories.png``, ``episode.gif``;

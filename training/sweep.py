@@ -59,14 +59,15 @@ def run_trial(env_id: str, algo: str, overrides: dict, timesteps: int, seed: int
 def sweep(env_id: str, algo: str, trials: int, timesteps: int, parallel: int, episodes: int = 5, seed: int = 0,
           address: str | None = None, num_cpus: int | None = None) -> tuple[dict, list[dict]]:
     import optuna
-    import ray
+
+    from training.benchmark import start_ray
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="maximize", sampler=optuna.samplers.TPESampler(seed=seed))
-    ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(num_cpus=1)(run_trial)
+    ray = start_ray(address, num_cpus)
     records = []
     try:
+        remote = ray.remote(num_cpus=1)(run_trial)
         done = 0
         while done < trials:
             batch = [study.ask() for _ in range(min(parallel, trials - done))]
