@@ -29,29 +29,12 @@ ENV_ID = "mech_envs/IntermediateAxis-v0"
 DEMO_TIMESTEPS = 300_000
 
 
-def spin_history(policy, seed: int, frames: bool, **env_kwargs) -> dict:
-    """t, w and the spin angle of one episode, with frames every other step."""
-    env = gym.make(ENV_ID, render_mode="rgb_array" if frames else None, **env_kwargs)
-    obs, info = env.reset(seed=seed)
-    out = {"t": [0.0], "w": [env.unwrapped.state[4:]], "angle": [info["spin_angle"]], "frames": [env.render()] if frames else []}
-    done, steps = False, 0
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        steps, done = steps + 1, terminated or truncated
-        out["t"].append(steps * env.unwrapped.dt)
-        out["w"].append(env.unwrapped.state[4:])
-        out["angle"].append(info["spin_angle"])
-        if frames and steps % 2 == 0:
-            out["frames"].append(env.render())
-    return out
-
-
 def plot_spin(runs: dict, path: pathlib.Path, max_angle: float) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(runs) + 1, 1, figsize=(8, 2.4 * (len(runs) + 1)), sharex=True)
     for ax, (name, run) in zip(axes, runs.items()):
-        w = np.array(run["w"])
+        w = run["states"][:, 4:]
         for i, color in enumerate(("tab:red", "tab:green", "tab:blue")):
             ax.plot(run["t"], w[:, i], color=color, label=f"$w_{i + 1}$")
         ax.set_ylabel("rad/s")
@@ -59,7 +42,7 @@ def plot_spin(runs: dict, path: pathlib.Path, max_angle: float) -> None:
         ax.legend(loc="lower left", ncol=3, fontsize=8)
         ax.grid(alpha=0.3)
     for name, run in runs.items():
-        axes[-1].plot(run["t"], np.degrees(run["angle"]), label=name)
+        axes[-1].plot(run["t"], np.degrees(run["info"]["spin_angle"]), label=name)
     axes[-1].axhline(np.degrees(max_angle), color="k", ls="--", lw=1, label="termination angle")
     axes[-1].set_ylabel("angle of w\nfrom axis 2 (deg)")
     axes[-1].set_xlabel("t (s)")
@@ -95,7 +78,9 @@ def main(argv=None) -> None:
         policies["PPO agent"] = evaluate.trained_policy(agent_dir)[0]
     policies["saturated PD law"] = evaluate.baseline_policy("classical", probe)
     policies["uncontrolled (zero torque)"] = evaluate.baseline_policy("zero", probe)
-    shown = {name: spin_history(policy, evaluate.EVAL_SEED, frames=True, max_angle=np.pi) for name, policy in policies.items()}
+    # termination switched off so that the uncontrolled tumble shows in full
+    env = gym.make(ENV_ID, render_mode="rgb_array", max_angle=np.pi, min_spin=0.0)
+    shown = {name: evaluate.run_episode(env, policy, evaluate.EVAL_SEED, frames=True, info_keys=("spin_angle",)) for name, policy in policies.items()}
     plot_spin(shown, args.out / "spin.png", max_angle=probe.unwrapped.max_angle)
     evaluate.write_gif({k: v["frames"] for k, v in shown.items()}, args.out / "tumble.gif", 2 * probe.unwrapped.dt)
 

@@ -64,11 +64,13 @@ def trained_policy(run_dir: pathlib.Path) -> tuple[Policy, dict]:
     return act, record
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False) -> dict:
-    """One seeded episode: return, length, success, control impulse ∫|u| dt, observations (and frames)."""
+def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, info_keys: tuple[str, ...] = ()) -> dict:
+    """One seeded episode: return, length, success, control impulse ∫|u| dt, the observations and
+    physical states of every step, the ``info_keys`` of every step (and frames every other step)."""
     obs, info = env.reset(seed=seed)
     task = env.unwrapped
-    observations, images = [obs], [env.render()] if frames else []
+    observations, states, images = [obs], [task.state], [env.render()] if frames else []
+    recorded = {key: [info[key]] for key in info_keys}
     total, impulse, steps, done = 0.0, 0.0, 0, False
     while not done:
         action = np.asarray(policy(obs), dtype=np.float32)
@@ -76,11 +78,15 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False) -
         obs, reward, terminated, truncated, info = env.step(action)
         total, steps, done = total + reward, steps + 1, terminated or truncated
         observations.append(obs)
+        states.append(task.state)
+        for key in info_keys:
+            recorded[key].append(info[key])
         if frames and steps % 2 == 0:
             images.append(env.render())
     return {"return": total, "length": steps, "success": bool(info.get("is_success", False)), "impulse": impulse,
             "terminated": terminated, "numerical_error": bool(info.get("numerical_error", False)),
-            "observations": np.array(observations), "frames": images}
+            "observations": np.array(observations), "states": np.array(states), "t": np.arange(steps + 1) * task.dt,
+            "info": {k: np.array(v) for k, v in recorded.items()}, "frames": images}
 
 
 def evaluate_policy(env_id: str, policy: Policy, episodes: int, env_kwargs: dict | None = None) -> dict:
