@@ -114,3 +114,13 @@ def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
     assert len(trials) == 2 and all("learning_rate" in t["params"] for t in trials)
     best = hyperparams.load("ppo", ENV, tmp_path / "IntermediateAxis-v0_ppo.yml")
     assert best["n_steps"] in (64, 128, 256, 512) and best["policy"] == "MlpPolicy"
+
+
+def test_demo_writes_its_report_and_pictures(tmp_path):
+    from training import demo
+
+    demo.main(["--timesteps", "0", "--episodes", "1", "--out", str(tmp_path)])  # baselines only: training is tested above
+    for name in ("report.md", "eval.json", "spin.png", "tumble.gif", "trajectories.png", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["results"]["classical"]["success_rate"] == 1.0 and summary["results"]["zero"]["success_rate"] == 0.0
