@@ -25,3 +25,22 @@ mech_envs/IntermediateAxis-v0:
   n_epochs: 10
   learning_rate: !!float 3e-4
   ent_coef: 0.0
+
+# Pendulum-v1's recipe from rl-zoo3 (short horizon, gSDE exploration), with a wider network: the
+# default entry reached 3 % success in 300k steps (3 seeds), this one 10/10 episodes (seed 0).
+mech_envs/SphericalPendulum-v0:
+  n_envs: 8
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 512
+  batch_size: 256
+  gae_lambda: 0.95
+  gamma: 0.98
+  n_epochs: 10
+  learning_rate: !!float 1e-3
+  ent_coef: 0.0
+  clip_range: 0.2
+  use_sde: True
+  sde_sample_freq: 4
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
