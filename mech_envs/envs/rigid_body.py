@@ -53,7 +53,7 @@ class _RigidBodyTask(MechEnv):
         return state[..., 4:] / self.spin_rate
 
     def task_info(self, state, memory, terminated):
-        return {"angular_momentum": self.system.angular_momentum(state), "kinetic_energy": self.system.kinetic_energy(state)}
+        return {"kinetic_energy": self.system.kinetic_energy(state)}  # L and the energy are among the invariants
 
     def render_frame(self, state: np.ndarray) -> np.ndarray:
         return draw_box_body(state, self.system.inertia, self.system.angular_momentum(state))
