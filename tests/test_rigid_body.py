@@ -286,3 +286,15 @@ def test_asymmetric_top_runs_and_conserves_energy():
 def test_spin_angle_counts_a_flip_as_pi():
     assert spin_angle(np.array([0.0, -1.0, 0.0]), 1) == pytest.approx(np.pi)
     assert spin_angle(np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]), 1) == pytest.approx([0.0, np.pi / 4])
+
+
+def test_euler_quaternion_is_the_product_of_its_three_rotations():
+    rng = np.random.default_rng(0)
+    ez, ex = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    for phi, theta, psi in rng.uniform(-2 * np.pi, 2 * np.pi, (50, 3)):
+        product = rotations.multiply(rotations.multiply(rotations.from_axis_angle(ez, phi), rotations.from_axis_angle(ex, theta)),
+                                     rotations.from_axis_angle(ez, psi))
+        np.testing.assert_allclose(euler_quaternion(phi, theta, psi), product, atol=1e-15)
+    # the symmetry axis lands at inclination theta and azimuth phi - 90 degrees (the line of nodes is at phi)
+    e3 = RigidBody.symmetry_axis(euler_quaternion(0.7, 0.4, 1.9))
+    np.testing.assert_allclose(e3, [np.sin(0.4) * np.sin(0.7), -np.sin(0.4) * np.cos(0.7), np.cos(0.4)], atol=1e-15)

@@ -162,18 +162,21 @@ class IntermediateAxisEnv(_RigidBodyTask):
         return alignment + effort, {"alignment": alignment, "action": effort}
 
     def is_terminal(self, state, memory):
-        w = state[..., 4:]
-        return (spin_angle(w, 1) > self.max_angle) | (arrays.norm(w) < self.min_spin * self.spin_rate)
+        return (memory["spin_angle"] > self.max_angle) | (arrays.norm(state[..., 4:]) < self.min_spin * self.spin_rate)
 
+    # the memory keeps the spin angle of the latest state too, so that the terminal test and the
+    # info read it rather than computing it again (update_memory runs once per transition, first)
     def initial_memory(self, state):
-        return {"worst_angle": spin_angle(state[..., 4:], 1)}
+        angle = spin_angle(state[..., 4:], 1)
+        return {"worst_angle": angle, "spin_angle": angle}
 
     def update_memory(self, memory, state):
-        return {"worst_angle": np.maximum(memory["worst_angle"], spin_angle(state[..., 4:], 1))}
+        angle = spin_angle(state[..., 4:], 1)
+        return {"worst_angle": np.maximum(memory["worst_angle"], angle), "spin_angle": angle}
 
     def task_info(self, state, memory, terminated):
         info = super().task_info(state, memory, terminated)
-        info.update(spin_angle=spin_angle(state[..., 4:], 1), is_success=(memory["worst_angle"] <= self.success_angle) & ~terminated)
+        info.update(spin_angle=memory["spin_angle"], is_success=(memory["worst_angle"] <= self.success_angle) & ~terminated)
         return info
 
 
@@ -280,10 +283,13 @@ class NutationDampingEnv(_RigidBodyTask):
 
 
 def euler_quaternion(phi, theta, psi) -> np.ndarray:
-    """Quaternion of the z-x-z Euler angles (φ about z, θ about the line of nodes, ψ about axis 3)."""
-    ez, ex = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
-    return rotations.multiply(rotations.multiply(rotations.from_axis_angle(ez, phi), rotations.from_axis_angle(ex, theta)),
-                              rotations.from_axis_angle(ez, psi))
+    """Quaternion of the z-x-z Euler angles (φ about z, θ about the line of nodes, ψ about axis 3):
+    the product ``q_z(φ) ⊗ q_x(θ) ⊗ q_z(ψ)`` multiplied out (tests/test_rigid_body.py checks it
+    against the product), since resets call it once per episode."""
+    phi, theta, psi = np.asarray(phi, dtype=float), np.asarray(theta, dtype=float), np.asarray(psi, dtype=float)
+    c, s = np.cos(0.5 * theta), np.sin(0.5 * theta)
+    plus, minus = 0.5 * (phi + psi), 0.5 * (phi - psi)
+    return np.stack(np.broadcast_arrays(c * np.cos(plus), s * np.cos(minus), s * np.sin(minus), c * np.sin(plus)), axis=-1)
 
 
 class HeavyTopEnv(MechEnv):
@@ -387,16 +393,26 @@ class HeavyTopEnv(MechEnv):
         return 2
 
     # ----- the top's geometry, batched -------------------------------------------------------
+    def inclination(self, state: np.ndarray) -> np.ndarray:
+        """Inclination θ of the symmetry axis from the vertical (rad), alone: what the fall test needs."""
+        e3 = self.system.symmetry_axis(state[..., :4])
+        return np.arctan2(np.hypot(e3[..., 0], e3[..., 1]), e3[..., 2])
+
     def nodal_frame(self, state: np.ndarray):
         """Inclination θ, axis e3, and the unit vectors ê_θ, ê_φ perpendicular to it (inertial frame)."""
         e3 = self.system.symmetry_axis(state[..., :4])
         sin_theta = np.hypot(e3[..., 0], e3[..., 1])
         theta = np.arctan2(sin_theta, e3[..., 2])
-        safe = np.maximum(sin_theta, 1e-12)  # at θ = 0 the azimuth is undefined; take φ = 0 there
-        cos_phi = np.where(sin_theta > 1e-12, e3[..., 0] / safe, 1.0)
-        sin_phi = np.where(sin_theta > 1e-12, e3[..., 1] / safe, 0.0)
-        e_theta = np.stack([np.cos(theta) * cos_phi, np.cos(theta) * sin_phi, -np.sin(theta)], axis=-1)
-        e_phi = np.stack([-sin_phi, cos_phi, np.zeros_like(cos_phi)], axis=-1)
+        upright = sin_theta <= 1e-12  # at θ = 0 the azimuth is undefined; take φ = 0 there
+        cos_phi = e3[..., 0] / np.where(upright, 1.0, sin_theta)
+        sin_phi = e3[..., 1] / np.where(upright, 1.0, sin_theta)
+        if upright.any():
+            cos_phi, sin_phi = np.where(upright, 1.0, cos_phi), np.where(upright, 0.0, sin_phi)
+        cos_theta = np.cos(theta)
+        e_theta = np.empty(e3.shape)
+        e_theta[..., 0], e_theta[..., 1], e_theta[..., 2] = cos_theta * cos_phi, cos_theta * sin_phi, -np.sin(theta)
+        e_phi = np.zeros(e3.shape)
+        e_phi[..., 0], e_phi[..., 1] = -sin_phi, cos_phi
         return theta, e3, e_theta, e_phi
 
     def steady_precession_rate(self, w3, theta) -> np.ndarray:
@@ -438,11 +454,11 @@ class HeavyTopEnv(MechEnv):
         return closeness + effort, {"precession": closeness, "action": effort}
 
     def is_terminal(self, state, memory):
-        return self.nodal_frame(state)[0] > self.fall_inclination
+        return self.inclination(state) > self.fall_inclination
 
     def task_info(self, state, memory, terminated):
         o = self.observe(state)
-        theta = self.nodal_frame(state)[0]
+        theta = self.inclination(state)
         success = (np.abs(theta - self.target_inclination) < np.radians(2.0)) & (np.hypot(o[..., 1], o[..., 2]) < 0.15)
         return {"inclination": theta, "kinetic_energy": self.system.kinetic_energy(state),
                 "potential_energy": self.system.potential_energy(state), "is_success": success & ~terminated}
