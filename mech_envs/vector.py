@@ -125,9 +125,9 @@ class BatchedEpisodes:
         shape = (self.num_envs, self.task.action_dim)
         if a.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError("actions must be finite, got NaN or inf in rows " f"{np.flatnonzero(~np.all(np.isfinite(a), axis=-1)).tolist()[:10]}")
-        return np.clip(a, -1.0, 1.0)
+        return a.clip(-1.0, 1.0)
 
     def step(self, actions: np.ndarray):
         """Advance every row by one control step (clipped ``actions``): ``(reward, terminated,

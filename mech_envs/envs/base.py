@@ -206,13 +206,13 @@ class MechEnv(gym.Env):
         if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
             raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
         a = a.reshape(self.action_space.shape)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():  # the array methods: a third of np.all's and np.clip's call overhead
             raise ValueError(f"action must be finite, got {a}")
-        return np.clip(a, -1.0, 1.0)
+        return a.clip(-1.0, 1.0)
 
     def _observation(self, state: np.ndarray) -> np.ndarray:
         space = self.observation_space
-        return np.clip(self.observe(state), space.low, space.high).astype(np.float32)
+        return self.observe(state).clip(space.low, space.high).astype(np.float32)
 
     def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
         """:meth:`batched_info` of the one state, scalars as Python floats and bools."""
