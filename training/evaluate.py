@@ -66,7 +66,8 @@ def trained_policy(run_dir: pathlib.Path) -> tuple[Policy, dict]:
 
 def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, info_keys: tuple[str, ...] = ()) -> dict:
     """One seeded episode: return, length, success, control impulse ∫|u| dt, the observations and
-    physical states of every step, the ``info_keys`` of every step (and frames every other step)."""
+    physical states of every step, the ``info_keys`` of every step (and frames every other step), and
+    the last step's whole ``info`` (``final_info``)."""
     obs, info = env.reset(seed=seed)
     task = env.unwrapped
     observations, states, images = [obs], [task.state], [env.render()] if frames else []
@@ -86,7 +87,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, i
     return {"return": total, "length": steps, "success": bool(info.get("is_success", False)), "impulse": impulse,
             "terminated": terminated, "numerical_error": bool(info.get("numerical_error", False)),
             "observations": np.array(observations), "states": np.array(states), "t": np.arange(steps + 1) * task.dt,
-            "info": {k: np.array(v) for k, v in recorded.items()}, "frames": images}
+            "info": {k: np.array(v) for k, v in recorded.items()}, "final_info": info, "frames": images}
 
 
 def evaluate_policy(env_id: str, policy: Policy, episodes: int, env_kwargs: dict | None = None) -> dict:

@@ -2,9 +2,10 @@
 
     python -m training.gravitation_baselines [env_id ...] [--episodes 10]
 
-Seeds 0, 1, ... (random actions from ``default_rng(1000 + seed)``).  Prints per policy the success
-count, the Δv spent (``info["delta_v"]``), the return, the episode length, and how episodes ended;
-for zero action also the largest invariant drift at the episode's end (the integrator's accuracy).
+Seeds 0, 1, ... (random actions from a Box seeded 1000 + seed); the episodes are played by
+:func:`training.evaluate.run_episode`.  Prints per policy the success count, the Δv spent
+(``info["delta_v"]``), the return, the episode length, and how episodes ended; for zero action also
+the largest invariant drift at the episode's end (the integrator's accuracy).
 """
 
 from __future__ import annotations
@@ -16,28 +17,15 @@ import gymnasium as gym
 import numpy as np
 
 import mech_envs  # noqa: F401  (registers the ids)
-from mech_envs.controllers import classical_controller
+from training.evaluate import baseline_policy, run_episode
 
 GRAVITATION_IDS = ("mech_envs/KeplerTransfer-v0", "mech_envs/ThreeBodyStationKeeping-v0", "mech_envs/ThreeBodyTransfer-v0")
 
 
 def play(env, policy: str, seed: int):
-    controller = classical_controller(env) if policy == "classical" else None
-    rng = np.random.default_rng(1000 + seed)
-    obs, info = env.reset(seed=seed)
-    total, steps = 0.0, 0
-    while True:
-        if policy == "classical":
-            action = controller.predict(obs)[0]
-        elif policy == "zero":
-            action = np.zeros(env.action_space.shape, dtype=np.float32)
-        else:
-            action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        obs, reward, terminated, truncated, info = env.step(action)
-        total += reward
-        steps += 1
-        if terminated or truncated:
-            return total, steps, info
+    """(return, length, the last step's info) of one seeded episode of a baseline policy."""
+    episode = run_episode(env, baseline_policy(policy, env, seed=1000 + seed), seed)
+    return episode["return"], episode["length"], episode["final_info"]
 
 
 def main(argv=None):
