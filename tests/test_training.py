@@ -54,10 +54,12 @@ def test_sigint_saves_the_model(tmp_path):
     out = tmp_path / "interrupted"
     proc = subprocess.Popen([sys.executable, "-m", "training.train", "--env", ENV, "--timesteps", "1000000", "--n-envs", "2",
                              "--out", str(out), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 120
-    while not list((out / "monitor").glob("segment0/*.csv")) and time.time() < deadline:
+    def episodes_done():  # the Monitor CSV: a JSON header line, the column names, then one line per episode
+        return sum(len(p.read_text().splitlines()) - 2 for p in (out / "monitor").glob("segment0/*.csv"))
+
+    deadline = time.time() + 180  # interrupt once training is under way, however loaded the machine
+    while episodes_done() < 1 and time.time() < deadline:
         time.sleep(0.5)
-    time.sleep(3)
     proc.send_signal(signal.SIGINT)
     output, _ = proc.communicate(timeout=120)
     assert proc.returncode == 0, output
