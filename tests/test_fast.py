@@ -93,3 +93,59 @@ def test_array_helpers_have_numpys_bits(shape):
     if shape[-1] == 3:
         np.testing.assert_array_equal(arrays.cross(a, b), np.cross(a, b))
         np.testing.assert_array_equal(arrays.cross(a, b[..., :1, :] if b.ndim > 1 else b), np.cross(a, b[..., :1, :] if b.ndim > 1 else b))
+
+
+# ----- the Lagrangian family (systems/lagrangian_family_fast.py) -------------------------------
+from mech_envs.systems.sliding_wedge import SlidingWedge  # noqa: E402
+from mech_envs.systems.spherical_pendulum import SphericalPendulum  # noqa: E402
+
+
+def random_wedge_states(rng, count):
+    return np.stack([rng.uniform(-1.0, 3.0, count), rng.normal(0.0, 2.0, count), rng.normal(0.0, 5.0, count), rng.normal(0.0, 3.0, count)], -1)
+
+
+def random_bob_states(rng, count, length=0.8):
+    """Near the sphere, not on it: the Baumgarte terms and the projection both act."""
+    return np.concatenate([length * rotations.random(rng, count)[:, 1:] * rng.uniform(0.9, 1.1, (count, 1)),
+                           rng.normal(0.0, 3.0, (count, 3))], axis=-1)
+
+
+LAGRANGIAN_FAMILY = {
+    "sliding wedge, 30°": (SlidingWedge(), lambda rng, n: (random_wedge_states(rng, n), rng.uniform(-10.0, 10.0, (n, 1))), 0.05),
+    "sliding wedge, steep, low g": (SlidingWedge(angle=1.3, incline_length=0.7, gravity=1.6), lambda rng, n: (random_wedge_states(rng, n), rng.normal(0.0, 3.0, (n, 1))), 0.2),
+    "spherical pendulum": (SphericalPendulum(mass=1.3, length=0.8), lambda rng, n: (random_bob_states(rng, n), rng.uniform(-2.0, 2.0, (n, 2))), 0.05),
+    "spherical pendulum, no stabilisation": (SphericalPendulum(mass=0.4, length=2.0, gravity=3.0, stabilization=0.0),
+                                             lambda rng, n: (random_bob_states(rng, n, 2.0), rng.uniform(-1.0, 1.0, (n, 2))), 0.1),
+}
+
+
+@pytest.mark.parametrize("name", LAGRANGIAN_FAMILY)
+def test_lagrangian_family_kernel_matches_reference(name):
+    system, sample, dt = LAGRANGIAN_FAMILY[name]
+    states, controls = sample(np.random.default_rng(4), 257)
+    scale = float(np.abs(states).max())
+    assert system.fast_integrator() is not None
+    for substeps in (1, 10):
+        np.testing.assert_allclose(system.integrate(states, controls, dt, substeps), system.integrate_reference(states, controls, dt, substeps),
+                                   rtol=1e-12, atol=1e-12 * scale)
+    # one state; one control broadcast over a batch; a (2, 3, n) batch
+    for s, c in ((states[3], controls[3]), (states[:5], controls[0]), (states[:6].reshape(2, 3, -1), controls[:6].reshape(2, 3, -1))):
+        out = system.integrate(s, c, dt, 10)
+        assert out.shape == s.shape
+        np.testing.assert_allclose(out, system.integrate_reference(s, c, dt, 10), rtol=1e-12, atol=1e-12 * scale)
+    before = states.copy()
+    system.integrate(states, controls, dt, 10)
+    np.testing.assert_array_equal(states, before)  # the kernel works on a private copy
+
+
+def test_lagrangian_family_kernels_are_keyed_on_the_physics():
+    """The kernels inline the systems' component functions from other files, which numba's cache does
+    not track: each kernel closes over a hash of those functions' code, and numba keys its cache on it."""
+    from mech_envs.systems import lagrangian_family_fast as lff, sliding_wedge, spherical_pendulum
+
+    def cell(kernel):
+        return [c.cell_contents for c in kernel.py_func.__closure__ if isinstance(c.cell_contents, int)]
+
+    assert cell(lff._rk4_wedge) == [lff._stamp(sliding_wedge.rates)]
+    assert cell(lff._rk4_pendulum) == [lff._stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)]
+    assert lff._stamp(sliding_wedge.rates) != lff._stamp(spherical_pendulum.acceleration)

@@ -10,14 +10,28 @@ Lagrange's equation for q, with the wedge's acceleration ``a = x_w''`` imposed b
 At ``a = 0`` the wedge slides at constant velocity and ``q'' = g sin α``, the notes' result.  These
 two lines are derived by :mod:`mech_envs.lagrangian` from T and V in tests/test_sliding_wedge.py
 (x_w as a driven coordinate), which checks them against this module.
+
+The equations are written once, in :func:`rates`, plain arithmetic on components: the numpy
+:meth:`SlidingWedge.derivative` calls it on arrays, and the compiled kernel of
+:mod:`mech_envs.systems.lagrangian_family_fast` inlines it on scalars.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.systems.base import System
+
+
+def rates(q, q_dot, x_wedge, v_wedge, accel, g_sin, cos):
+    """``(q', q'', x_w', x_w'')`` of one state or arrays of them: ``q'' = g sin α - a cos α``, ``x_w'' = a``.
+
+    ``g_sin = g sin α`` and ``cos = cos α`` are the system's constants.  Only arithmetic, so the
+    same function serves numpy arrays and the compiled kernel.
+    """
+    return q_dot, g_sin - accel * cos, v_wedge, accel
 
 
 class SlidingWedge(System):
@@ -39,12 +53,23 @@ class SlidingWedge(System):
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
         self.mass = validation.positive("mass", mass)
         self.height = self.incline_length * np.sin(self.angle)  # H: the top corner above the floor
+        self._g_sin, self._cos = self.gravity * np.sin(self.angle), np.cos(self.angle)
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
-        """``(q', q'', x_w', x_w'')`` (..., 4) for wedge accelerations (..., 1) in m/s²."""
-        a = control[..., 0]
-        q_ddot = self.gravity * np.sin(self.angle) - a * np.cos(self.angle)
-        return np.stack([state[..., 1], q_ddot, state[..., 3], a], axis=-1)
+        """``(q', q'', x_w', x_w'')`` (..., 4) for wedge accelerations (..., 1) in m/s² (:func:`rates`)."""
+        parts = rates(state[..., 0], state[..., 1], state[..., 2], state[..., 3], control[..., 0], self._g_sin, self._cos)
+        return np.stack(np.broadcast_arrays(*parts), axis=-1)
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.lagrangian_family_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        from mech_envs.systems import lagrangian_family_fast  # here: that module imports this one's rates
+
+        rows, controls, lead = fast_path.as_rows(state, control, 1)
+        out = lagrangian_family_fast.integrate_wedge(rows, controls, self._g_sin, self._cos, float(dt), int(substeps))
+        return out.reshape(lead + (4,))
 
     def ball_position(self, state: np.ndarray) -> np.ndarray:
         """The ball's (x, y) in the floor frame (..., 2), m."""

@@ -24,14 +24,42 @@ which equals the exact tension on the constraint manifold; :meth:`SphericalPendu
 puts the state back on ``|r| = l``, ``r·v = 0`` once per control step.  The (θ, φ) equations, an
 angular-momentum formulation and the conical orbit are tests of this form
 (tests/test_spherical_pendulum.py).
+
+The equations are written once, in :func:`acceleration` and :func:`onto_sphere`, plain arithmetic on
+components: the numpy methods call them on arrays, and the compiled kernel of
+:mod:`mech_envs.systems.lagrangian_family_fast` inlines them on scalars.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import rotations, validation
 from mech_envs.systems.base import System
+
+
+def acceleration(x, y, z, vx, vy, vz, tau_x, tau_y, mass, gravity, beta, length):
+    """``r''`` (m/s²) of the bob at ``r`` with velocity ``v`` under the pivot torque ``(τx, τy)``:
+    ``F/m - λ r - g ẑ`` with the Baumgarte-stabilised tension λ of the module docstring.
+
+    One state or arrays of them: only arithmetic, so the same function serves numpy and the kernel.
+    """
+    r2 = x * x + y * y + z * z
+    # F / m = (τx, τy, 0) × r / (m |r|²); r·F = 0 by construction
+    k = 1.0 / (mass * r2)
+    fx, fy, fz = tau_y * z * k, -tau_x * z * k, (tau_x * y - tau_y * x) * k
+    rv = x * vx + y * vy + z * vz
+    tension = (vx * vx + vy * vy + vz * vz - gravity * z + 2.0 * beta * rv + 0.5 * beta * beta * (r2 - length**2)) / r2
+    return fx - tension * x, fy - tension * y, fz - tension * z - gravity
+
+
+def onto_sphere(x, y, z, vx, vy, vz, length):
+    """The state put back on the constraint: ``r -> l r/|r|`` and ``v`` minus its part along ``r``."""
+    norm = np.sqrt((x * x + y * y) + z * z)  # np.linalg.norm's order of operations
+    nx, ny, nz = x / norm, y / norm, z / norm
+    vn = (vx * nx + vy * ny) + vz * nz
+    return length * nx, length * ny, length * nz, vx - vn * nx, vy - vn * ny, vz - vn * nz
 
 
 class SphericalPendulum(System):
@@ -52,26 +80,26 @@ class SphericalPendulum(System):
         self.stabilization = validation.positive("stabilization", stabilization, allow_zero=True)
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
-        """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m.
-
-        Written out in components (no np.cross / keepdims sums): this runs once per RK4 stage.
-        """
+        """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m (:func:`acceleration`)."""
         x, y, z, vx, vy, vz = (state[..., i] for i in range(6))
-        r2 = x * x + y * y + z * z
-        # F / m = (τx, τy, 0) × r / (m |r|²); r·F = 0 by construction
-        k = 1.0 / (self.mass * r2)
-        fx, fy, fz = control[..., 1] * z * k, -control[..., 0] * z * k, (control[..., 0] * y - control[..., 1] * x) * k
-        beta = self.stabilization
-        rv = x * vx + y * vy + z * vz
-        tension = (vx * vx + vy * vy + vz * vz - self.gravity * z + 2.0 * beta * rv + 0.5 * beta * beta * (r2 - self.length**2)) / r2
-        return np.stack([vx, vy, vz, fx - tension * x, fy - tension * y, fz - tension * z - self.gravity], axis=-1)
+        ax, ay, az = acceleration(x, y, z, vx, vy, vz, control[..., 0], control[..., 1], self.mass, self.gravity, self.stabilization, self.length)
+        return np.stack(np.broadcast_arrays(vx, vy, vz, ax, ay, az), axis=-1)
 
     def project(self, state: np.ndarray) -> np.ndarray:
-        """Back onto the constraint: ``|r| = l`` and the velocity tangent to the sphere."""
-        r, v = state[..., :3], state[..., 3:]
-        n = r / np.linalg.norm(r, axis=-1, keepdims=True)
-        v = v - np.sum(v * n, axis=-1, keepdims=True) * n
-        return np.concatenate([self.length * n, v], axis=-1)
+        """Back onto the constraint: ``|r| = l`` and the velocity tangent to the sphere (:func:`onto_sphere`)."""
+        return np.stack(onto_sphere(*(state[..., i] for i in range(6)), self.length), axis=-1)
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.lagrangian_family_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        from mech_envs.systems import lagrangian_family_fast  # here: that module imports this one's equations
+
+        rows, controls, lead = fast_path.as_rows(state, control, 2)
+        out = lagrangian_family_fast.integrate_pendulum(rows, controls, self.mass, self.gravity, self.stabilization, self.length,
+                                                        float(dt), int(substeps))
+        return out.reshape(lead + (6,))
 
     # ----- geometry and invariants --------------------------------------------------------
     def angular_velocity(self, state: np.ndarray) -> np.ndarray:
