@@ -11,7 +11,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import rotations, validation
+from mech_envs import arrays, rotations, validation
 from mech_envs.envs.base import MechEnv
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum, draw_wedge
 from mech_envs.systems.sliding_wedge import SlidingWedge
@@ -104,13 +104,17 @@ class SlidingWedgeEnv(MechEnv):
     episode_parameters = ("target",)
 
     def sample_episode(self, rng):
-        return {"target": rng.uniform(*self.target_range)}
+        # rng.uniform(lo, hi) computes lo + (hi - lo) * rng.random(): the same bits, 4x faster (~0.3 µs
+        # against 1.2 µs), and a vector env draws this once per row it resets (often hundreds a step here)
+        lo, hi = self.target_range
+        return {"target": lo + (hi - lo) * rng.random()}
 
     def check_episode_parameter(self, name, value):
         return validation.in_range(name, value, 0.0, self.system.incline_length)
 
     def sample_state(self, rng):
-        return np.array([rng.uniform(*self.target_range), 0.0, 0.0, 0.0])
+        lo, hi = self.target_range  # rng.uniform(lo, hi), see sample_episode
+        return np.array([lo + (hi - lo) * rng.random(), 0.0, 0.0, 0.0])
 
     def observe(self, state):
         length = self.system.incline_length
@@ -119,7 +123,7 @@ class SlidingWedgeEnv(MechEnv):
 
     def reward(self, previous, state, action):
         tracking = 1.0 - np.abs(state[..., 0] - self.target) / self.system.incline_length
-        effort = -self.action_cost * np.sum(action**2, axis=-1)
+        effort = -self.action_cost * arrays.sum_last(action**2)  # np.sum(axis=-1)'s bits without its overhead
         return tracking + effort, {"tracking": tracking, "action": effort}
 
     def is_terminal(self, state, memory):
@@ -247,7 +251,7 @@ class SphericalPendulumEnv(MechEnv):
         tilt = self.system.tilt(state)
         omega = self.system.angular_velocity(state)
         torque = action * self.max_torque
-        terms = {"tilt": -tilt**2, "rate": -0.1 * np.sum(omega**2, axis=-1), "action": -0.001 * np.sum(torque**2, axis=-1)}
+        terms = {"tilt": -tilt**2, "rate": -0.1 * arrays.sum_last(omega**2), "action": -0.001 * arrays.sum_last(torque**2)}
         return terms["tilt"] + terms["rate"] + terms["action"], terms
 
     def numerically_bad(self, state):
@@ -256,7 +260,7 @@ class SphericalPendulumEnv(MechEnv):
 
     def task_info(self, state, memory, terminated):
         tilt = self.system.tilt(state)
-        rate = np.linalg.norm(self.system.angular_velocity(state), axis=-1)
+        rate = arrays.norm(self.system.angular_velocity(state))
         return {"tilt": tilt, "constraint_error": self.system.constraint_error(state),
                 "is_success": (tilt < 0.1) & (rate < 0.5 * self.natural_rate) & ~terminated}
 

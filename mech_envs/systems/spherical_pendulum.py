@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import fast as fast_path
-from mech_envs import rotations, validation
+from mech_envs import arrays, validation
 from mech_envs.systems.base import System
 
 
@@ -105,11 +105,15 @@ class SphericalPendulum(System):
     def angular_velocity(self, state: np.ndarray) -> np.ndarray:
         """``ω = r × v / |r|²`` (rad/s), perpendicular to the rod."""
         r, v = state[..., :3], state[..., 3:]
-        return rotations.cross(r, v) / np.sum(r * r, axis=-1, keepdims=True)
+        return arrays.cross(r, v) / arrays.dot(r, r)[..., None]
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """``L = m r × v`` about the pivot (N·m·s)."""
-        return self.mass * rotations.cross(state[..., :3], state[..., 3:])
+        return self.mass * arrays.cross(state[..., :3], state[..., 3:])
+
+    def angular_momentum_z(self, state: np.ndarray) -> np.ndarray:
+        """``L_z = m (x v_y - y v_x)`` (N·m·s), the third component of :meth:`angular_momentum` alone."""
+        return self.mass * (state[..., 0] * state[..., 4] - state[..., 1] * state[..., 3])
 
     def tilt(self, state: np.ndarray) -> np.ndarray:
         """ψ, the rod's angle from the upward vertical (rad, 0 upright, π hanging)."""
@@ -119,15 +123,15 @@ class SphericalPendulum(System):
     def energy(self, state: np.ndarray) -> np.ndarray:
         """``½ m |v|² + m g (l + z)`` (J), zero hanging at rest, as the notes' ``V = m g l (1 + cos θ)``."""
         v = state[..., 3:]
-        return 0.5 * self.mass * np.sum(v * v, axis=-1) + self.mass * self.gravity * (self.length + state[..., 2])
+        return 0.5 * self.mass * arrays.dot(v, v) + self.mass * self.gravity * (self.length + state[..., 2])
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero torque: energy and ``L_z`` (φ is cyclic; ``p_φ = L_z``)."""
-        return {"energy": self.energy(state), "angular_momentum_z": self.angular_momentum(state)[..., 2]}
+        return {"energy": self.energy(state), "angular_momentum_z": self.angular_momentum_z(state)}
 
     def constraint_error(self, state: np.ndarray) -> np.ndarray:
         """``|r| - l`` (m)."""
-        return np.linalg.norm(state[..., :3], axis=-1) - self.length
+        return arrays.norm(state[..., :3]) - self.length
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
