@@ -222,6 +222,8 @@ class SphericalPendulumEnv(MechEnv):
         self.observation_space = gym.spaces.Box(np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
                                                 np.array([1, 1, 1, b, b, b], dtype=np.float32), dtype=np.float32)
         self._trail: deque = deque(maxlen=max(self.trail_length, 1))
+        self._memo_key: tuple | None = None
+        self._memo: dict[str, np.ndarray] = {}
 
     # the trail is a picture of the recent past, kept for rendering only
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -243,25 +245,42 @@ class SphericalPendulumEnv(MechEnv):
         r = self.system.length * n
         return np.concatenate([r, rotations.cross(omega, r)])
 
+    def _of(self, name: str, state: np.ndarray) -> np.ndarray:
+        """``self.system.<name>(state)``, computed once per state.
+
+        One step asks for ψ and ω of the same state in ``reward``, ``task_info`` and ``observe``, and
+        for ``|r| - l`` in ``numerically_bad`` and ``task_info``: at B = 4096 that was ~0.2 ms of a
+        ~2 ms vector step.  Keyed on the state's bytes, not its identity, because a vector env
+        resets rows of its state array in place between those calls.
+        """
+        key = (state.shape, state.tobytes())
+        if key != self._memo_key:
+            self._memo_key, self._memo = key, {}
+        value = self._memo.get(name)
+        if value is None:
+            value = self._memo[name] = getattr(self.system, name)(state)
+        return value
+
     def observe(self, state):
         n = state[..., :3] / self.system.length
-        return np.concatenate([n, self.system.angular_velocity(state) / self.natural_rate], axis=-1)
+        return np.concatenate([n, self._of("angular_velocity", state) / self.natural_rate], axis=-1)
 
     def reward(self, previous, state, action):
-        tilt = self.system.tilt(state)
-        omega = self.system.angular_velocity(state)
+        tilt = self._of("tilt", state)
+        omega = self._of("angular_velocity", state)
         torque = action * self.max_torque
         terms = {"tilt": -tilt**2, "rate": -0.1 * arrays.sum_last(omega**2), "action": -0.001 * arrays.sum_last(torque**2)}
         return terms["tilt"] + terms["rate"] + terms["action"], terms
 
     def numerically_bad(self, state):
-        drift = np.abs(self.system.constraint_error(state)) > self.constraint_tolerance * self.system.length
+        drift = np.abs(self._of("constraint_error", state)) > self.constraint_tolerance * self.system.length
         return super().numerically_bad(state) | drift
 
     def task_info(self, state, memory, terminated):
-        tilt = self.system.tilt(state)
-        rate = arrays.norm(self.system.angular_velocity(state))
-        return {"tilt": tilt, "constraint_error": self.system.constraint_error(state),
+        tilt = self._of("tilt", state)
+        rate = arrays.norm(self._of("angular_velocity", state))
+        # copies: the caller owns what info holds, and may change it in place
+        return {"tilt": tilt.copy(), "constraint_error": self._of("constraint_error", state).copy(),
                 "is_success": (tilt < 0.1) & (rate < 0.5 * self.natural_rate) & ~terminated}
 
     def render_frame(self, state):
