@@ -21,7 +21,7 @@ so an edit of the physics compiles anew.
 from __future__ import annotations
 
 import hashlib
-import marshal
+import inspect
 
 import numpy as np
 
@@ -45,8 +45,9 @@ def _inline(function):
 
 
 def _stamp(*functions) -> int:
-    """A hash of the functions' code objects (bytecode and constants), as a cache key."""
-    digest = hashlib.sha256(b"".join(marshal.dumps(f.__code__) for f in functions)).digest()
+    """A hash of the functions' source text, as a cache key.  (Not ``marshal.dumps`` of their code:
+    its bytes depend on reference counts, so the key changed between calls and processes.)"""
+    digest = hashlib.sha256("\n".join(inspect.getsource(f) for f in functions).encode()).digest()
     return int.from_bytes(digest[:7], "little")
 
 
