@@ -43,6 +43,8 @@ class MechEnv(gym.Env):
         self._memory: dict[str, np.ndarray] = {}
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
+        self._derived_key: tuple | None = None
+        self._derived: dict[str, np.ndarray] = {}
 
     # ----- task hooks ---------------------------------------------------------------------
     @property
@@ -118,6 +120,23 @@ class MechEnv(gym.Env):
     def render_frame(self, state: np.ndarray) -> np.ndarray:
         """An ``(H, W, 3) uint8`` picture of a state."""
         raise NotImplementedError
+
+    def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
+        """``compute(state)``, computed once per state: for a quantity that several hooks of one
+        transition need (``reward``, ``is_terminal``, ``task_info`` and ``observe`` all see the new
+        state; ``control`` sees it again next step).  It must be a function of the state alone, not of
+        episode parameters, and callers must not change the array in place (copy what leaves the env).
+
+        Keyed on the state's bytes, not on the array object: a vector env resets rows of its state
+        array in place between hooks.  Only the latest state's values are kept.
+        """
+        key = (state.shape, state.tobytes())
+        if key != self._derived_key:
+            self._derived_key, self._derived = key, {}
+        value = self._derived.get(name)
+        if value is None:
+            value = self._derived[name] = compute(state)
+        return value
 
     # ----- the Gymnasium API ----------------------------------------------------------------
     @property

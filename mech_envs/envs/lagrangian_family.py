@@ -222,8 +222,6 @@ class SphericalPendulumEnv(MechEnv):
         self.observation_space = gym.spaces.Box(np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
                                                 np.array([1, 1, 1, b, b, b], dtype=np.float32), dtype=np.float32)
         self._trail: deque = deque(maxlen=max(self.trail_length, 1))
-        self._memo_key: tuple | None = None
-        self._memo: dict[str, np.ndarray] = {}
 
     # the trail is a picture of the recent past, kept for rendering only
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -246,20 +244,10 @@ class SphericalPendulumEnv(MechEnv):
         return np.concatenate([r, rotations.cross(omega, r)])
 
     def _of(self, name: str, state: np.ndarray) -> np.ndarray:
-        """``self.system.<name>(state)``, computed once per state.
-
-        One step asks for ψ and ω of the same state in ``reward``, ``task_info`` and ``observe``, and
-        for ``|r| - l`` in ``numerically_bad`` and ``task_info``: at B = 4096 that was ~0.2 ms of a
-        ~2 ms vector step.  Keyed on the state's bytes, not its identity, because a vector env
-        resets rows of its state array in place between those calls.
-        """
-        key = (state.shape, state.tobytes())
-        if key != self._memo_key:
-            self._memo_key, self._memo = key, {}
-        value = self._memo.get(name)
-        if value is None:
-            value = self._memo[name] = getattr(self.system, name)(state)
-        return value
+        """``self.system.<name>(state)`` once per state (:meth:`MechEnv.derived`): one step asks for ψ
+        and ω of the same state in ``reward``, ``task_info`` and ``observe``, and for ``|r| - l`` in
+        ``numerically_bad`` and ``task_info`` (at B = 4096 ~0.2 ms of a ~2 ms vector step)."""
+        return self.derived(name, state, getattr(self.system, name))
 
     def observe(self, state):
         n = state[..., :3] / self.system.length

@@ -399,7 +399,11 @@ class HeavyTopEnv(MechEnv):
         return np.arctan2(np.hypot(e3[..., 0], e3[..., 1]), e3[..., 2])
 
     def nodal_frame(self, state: np.ndarray):
-        """Inclination θ, axis e3, and the unit vectors ê_θ, ê_φ perpendicular to it (inertial frame)."""
+        """Inclination θ, axis e3, and the unit vectors ê_θ, ê_φ perpendicular to it (inertial frame);
+        once per state (:meth:`MechEnv.derived`): ``observe`` needs it, and ``control`` on the next step."""
+        return self.derived("nodal_frame", state, self._nodal_frame)
+
+    def _nodal_frame(self, state: np.ndarray):
         e3 = self.system.symmetry_axis(state[..., :4])
         sin_theta = np.hypot(e3[..., 0], e3[..., 1])
         theta = np.arctan2(sin_theta, e3[..., 2])
@@ -428,6 +432,10 @@ class HeavyTopEnv(MechEnv):
         return np.where(denominator > 0.0, 2.0 * self.system.mgR / safe, 0.0)
 
     def observe(self, state):
+        # once per state: reward, task_info and the observation itself all observe the new state
+        return self.derived("observation", state, self._observe)
+
+    def _observe(self, state):
         theta, e3, e_theta, e_phi = self.nodal_frame(state)
         axis_rate = arrays.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
         phi_star = self.steady_precession_rate(state[..., 6], self.target_inclination)
