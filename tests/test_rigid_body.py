@@ -298,3 +298,10 @@ def test_euler_quaternion_is_the_product_of_its_three_rotations():
     # the symmetry axis lands at inclination theta and azimuth phi - 90 degrees (the line of nodes is at phi)
     e3 = RigidBody.symmetry_axis(euler_quaternion(0.7, 0.4, 1.9))
     np.testing.assert_allclose(e3, [np.sin(0.4) * np.sin(0.7), -np.sin(0.4) * np.cos(0.7), np.cos(0.4)], atol=1e-15)
+
+
+def test_vertical_angular_momentum_is_the_z_component_of_l():
+    body = RigidBody((0.3, 0.4, 0.5), 2.0, -0.1, 9.81)
+    rng = np.random.default_rng(3)
+    states = np.concatenate([rotations.random(rng, 20), rng.normal(0, 2, (20, 3))], axis=-1)
+    np.testing.assert_allclose(body.vertical_angular_momentum(states), body.angular_momentum(states)[:, 2], rtol=1e-14, atol=1e-15)

@@ -393,14 +393,10 @@ class HeavyTopEnv(MechEnv):
         return 2
 
     # ----- the top's geometry, batched -------------------------------------------------------
-    def inclination(self, state: np.ndarray) -> np.ndarray:
-        """Inclination θ of the symmetry axis from the vertical (rad), alone: what the fall test needs."""
-        e3 = self.system.symmetry_axis(state[..., :4])
-        return np.arctan2(np.hypot(e3[..., 0], e3[..., 1]), e3[..., 2])
-
     def nodal_frame(self, state: np.ndarray):
         """Inclination θ, axis e3, and the unit vectors ê_θ, ê_φ perpendicular to it (inertial frame);
-        once per state (:meth:`MechEnv.derived`): ``observe`` needs it, and ``control`` on the next step."""
+        once per state (:meth:`MechEnv.derived`): ``observe``, ``is_terminal`` and ``task_info`` need it, and
+        ``control`` on the next step."""
         return self.derived("nodal_frame", state, self._nodal_frame)
 
     def _nodal_frame(self, state: np.ndarray):
@@ -462,11 +458,11 @@ class HeavyTopEnv(MechEnv):
         return closeness + effort, {"precession": closeness, "action": effort}
 
     def is_terminal(self, state, memory):
-        return self.inclination(state) > self.fall_inclination
+        return self.nodal_frame(state)[0] > self.fall_inclination
 
     def task_info(self, state, memory, terminated):
         o = self.observe(state)
-        theta = self.inclination(state)
+        theta = self.nodal_frame(state)[0]
         success = (np.abs(theta - self.target_inclination) < np.radians(2.0)) & (np.hypot(o[..., 1], o[..., 2]) < 0.15)
         return {"inclination": theta, "kinetic_energy": self.system.kinetic_energy(state),
                 "potential_energy": self.system.potential_energy(state), "is_success": success & ~terminated}

@@ -115,12 +115,16 @@ class RigidBody(System):
         """Inertial angular momentum about the fixed point, ``R(q) I w`` (N·m·s)."""
         return rotations.rotate(state[..., :4], self.inertia * state[..., 4:])
 
+    def vertical_angular_momentum(self, state: np.ndarray) -> np.ndarray:
+        """``L_z``, the vertical component of :meth:`angular_momentum`: ``ẑ_b · I w`` (N·m·s)."""
+        return arrays.dot(self.vertical_in_body(state[..., :4]), self.inertia * state[..., 4:])
+
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero control: energy and the L vector (torque-free); with gravity, energy,
         the vertical component ``L_z``, and for a symmetric top (I1 = I2) the spin ``w3``."""
         if not self.mgR:
             return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state)}
-        out = {"energy": self.energy(state), "angular_momentum_z": self.angular_momentum(state)[..., 2]}
+        out = {"energy": self.energy(state), "angular_momentum_z": self.vertical_angular_momentum(state)}
         if self.symmetric:
             out["spin"] = state[..., 6]
         return out
