@@ -41,6 +41,8 @@ import mech_envs  # noqa: E402
 from mech_envs import fast  # noqa: E402
 
 ANCHOR = "CartPole-v1"
+# for scale, not a target: Gymnasium's own RK4 env (one numpy RK4 step per env step), timed like ours
+REFERENCE = "Acrobot-v1"
 # the vector targets, as a fraction of CartPole's vector env at N = 4096
 VECTOR_TARGET = {"ThreeBody": 0.03}
 VECTOR_TARGET_DEFAULT = 0.10
@@ -200,14 +202,21 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     state, action = task.state, np.zeros(task.action_dim)
     control = task.control(action, state)
     memory = task._memory
+
+    def afresh(part):  # each call as on a new state: forget MechEnv.derived's per-state values first
+        def run():
+            task._derived_key = None
+            return part()
+        return run
+
     parts = {
         "check_action": lambda: task.check_action(action.astype(np.float32)),
         "physics (fast path)": lambda: task.system.integrate(state, control, task.dt, task.substeps),
         "physics (numpy reference)": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
-        "control + reward + memory + terminal": lambda: (task.control(action, state), task.reward(state, state, action),
-                                                         task.is_terminal(state, task.update_memory(memory, state))),
-        "observation": lambda: task._observation(state),
-        "info dict": lambda: task._info(state, {}, False),
+        "control + reward + memory + terminal": afresh(lambda: (task.control(action, state), task.reward(state, state, action),
+                                                                task.is_terminal(state, task.update_memory(memory, state)))),
+        "observation": afresh(lambda: task._observation(state)),
+        "info dict": afresh(lambda: task._info(state, {}, False)),
         "MechEnv.step": lambda: task.step(action),
         "gym.make wrappers": None,
     }
@@ -272,6 +281,9 @@ def main(argv=None) -> int:
                 rates.setdefault((ANCHOR, kind, n), []).append(anchor)
                 rates.setdefault((env_id, kind, n), []).append(ours)
                 ratios.setdefault((env_id, kind, n), []).append(ours / anchor)
+        anchor, reference = measure(ANCHOR, "single", None), measure(REFERENCE, "single", None)
+        rates.setdefault((REFERENCE, "single", None), []).append(reference)
+        ratios.setdefault((REFERENCE, "single", None), []).append(reference / anchor)
         print(f"round {round_ + 1}/{args.repeats} done", flush=True)
 
     med = {k: statistics.median(v) for k, v in rates.items()}
@@ -285,6 +297,8 @@ def main(argv=None) -> int:
     lines.append(f"| {ANCHOR} (anchor) | {fmt(med[(ANCHOR, 'single', None)])} | 1 | {fmt(med[(ANCHOR, 'vector', 1024)])} | 1 | "
                  f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
                  f"{med[(ANCHOR, 'vector', 1024)] / med[(ANCHOR, 'sync', 1024)]:.0f} |")
+    lines.append(f"| {REFERENCE} (Gymnasium's RK4 env, for scale) | {fmt(med[(REFERENCE, 'single', None)])} | "
+                 f"{rmed[(REFERENCE, 'single', None)]:.3f} | | | | | | | |")
     for env_id in args.ids:
         cells = []
         for kind, n in configs:
