@@ -93,3 +93,58 @@ def test_array_helpers_have_numpys_bits(shape):
     if shape[-1] == 3:
         np.testing.assert_array_equal(arrays.cross(a, b), np.cross(a, b))
         np.testing.assert_array_equal(arrays.cross(a, b[..., :1, :] if b.ndim > 1 else b), np.cross(a, b[..., :1, :] if b.ndim > 1 else b))
+
+
+# ----- gravitation: TwoBody and NBody (mech_envs.systems.gravitation_fast) -----------------------
+def _gravitation_systems():
+    from mech_envs.systems.gravitation import NBody, TwoBody
+
+    return {
+        "two-body (Sun, AU/yr)": TwoBody(),
+        "restricted three-body (Earth-Moon, massless craft)": NBody((1 - 0.01215, 0.01215, 0.0)),
+        "three massive bodies": NBody((1.0, 0.5, 0.25), 2.0),
+        "two bodies as NBody (the any-N kernel)": NBody((1.0, 1e-3)),
+        "four bodies (the any-N kernel)": NBody((1.0, 0.3, 0.2, 0.0)),
+    }
+
+
+def random_gravitation_states(system, rng, count):
+    """Bodies spread over ~unit distances (none closer than ~0.3) with O(1) velocities."""
+    n = system.state_dim // 6
+    if n == 1:  # TwoBody: ~1 AU, ~2π AU/yr
+        return np.concatenate([rng.uniform(0.5, 1.5, (count, 1)) * rotations.random(rng, count)[:, 1:], rng.normal(0, 6.0, (count, 3))], axis=-1)
+    grid = np.arange(n)[:, None] * np.array([1.0, 0.3, 0.0])  # distinct places, then jittered
+    positions = grid + rng.uniform(-0.1, 0.1, (count, n, 3))
+    return np.concatenate([positions.reshape(count, -1), rng.normal(0, 0.5, (count, 3 * n))], axis=-1)
+
+
+@pytest.mark.parametrize("name", list(_gravitation_systems()))
+def test_gravitation_kernels_match_reference(name):
+    system = _gravitation_systems()[name]
+    rng = np.random.default_rng(4)
+    states = random_gravitation_states(system, rng, 203)  # not a multiple of the kernel's block sizes
+    controls = rng.normal(0.0, 0.1, (203, 3))
+    assert system.fast_integrator() is not None
+    scale = float(np.abs(states).max())
+    for substeps in (1, 10):
+        np.testing.assert_allclose(system.integrate(states, controls, 0.01, substeps), system.integrate_reference(states, controls, 0.01, substeps),
+                                   rtol=1e-12, atol=1e-12 * scale)
+    # one state, and one control broadcast over a batch, through the same kernel
+    np.testing.assert_allclose(system.integrate(states[3], controls[3], 0.01, 10), system.integrate_reference(states[3], controls[3], 0.01, 10),
+                               rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(system.integrate(states[:5], controls[0], 0.01, 10), system.integrate_reference(states[:5], controls[0], 0.01, 10),
+                               rtol=1e-12, atol=1e-12 * scale)
+    assert system.integrate(states[3], controls[3], 0.01, 10).shape == states[3].shape
+    before = states.copy()
+    system.integrate(states, controls, 0.01, 10)
+    np.testing.assert_array_equal(states, before)  # the kernels work on private copies
+
+
+def test_gravitation_kernels_give_inf_not_an_exception_at_a_collision():
+    """numpy's error model (gravitation_fast.njit): a collision gives non-finite numbers, as the
+    reference does, which the tasks' numerically_bad then catch."""
+    from mech_envs.systems.gravitation import NBody, TwoBody
+
+    with np.errstate(all="ignore"):
+        assert not np.all(np.isfinite(TwoBody().integrate(np.zeros(6), np.zeros(3), 0.01, 1)))
+        assert not np.all(np.isfinite(NBody((1.0, 1.0, 0.0)).integrate(np.zeros(18), np.zeros(3), 0.01, 1)))

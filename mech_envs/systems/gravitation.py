@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.rotations import cross
+from mech_envs.systems import gravitation_fast
 from mech_envs.systems.base import System
 
 GAMMA_SUN_AU_YR = 4.0 * np.pi**2  # G M_sun in AU³/yr²: P² = a³ for a in AU and P in years
@@ -122,6 +124,15 @@ class NBody(System):
         acc[..., -1, :] += control
         lead = state.shape[:-1]
         return np.concatenate([state[..., 3 * self.n_bodies :], acc.reshape(lead + (-1,))], axis=-1)
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        out = gravitation_fast.integrate_nbody(rows, controls, self.gm, float(dt), int(substeps))
+        return out.reshape(lead + (self.state_dim,))
 
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
@@ -292,6 +303,14 @@ class TwoBody(System):
         r, v = state[..., :3], state[..., 3:]
         rr = np.sum(r * r, axis=-1, keepdims=True)
         return np.concatenate([v, -self.gamma * r / (rr * np.sqrt(rr)) + control], axis=-1)
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        return gravitation_fast.integrate_two_body(rows, controls, self.gamma, float(dt), int(substeps)).reshape(lead + (6,))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``ε = |v|²/2 - γ/|r|`` (per unit reduced mass)."""

@@ -1,0 +1,344 @@
+"""Compiled fast paths of :class:`~mech_envs.systems.gravitation.TwoBody` and ``NBody`` (numba, cached on disk).
+
+The same equations as ``TwoBody.derivative`` and ``NBody.derivative``, RK4 as
+:func:`mech_envs.integrators.rk4_step`; tests/test_fast.py holds both kernels to the numpy reference
+at 1e-12::
+
+    TwoBody:  r' = v,   v' = -γ r / |r|³ + a
+    NBody:    r_i' = v_i,   v_i' = Σ_{j≠i} G m_j (r_j - r_i) / |r_j - r_i|³   (+ a on body N)
+
+Layout as in :mod:`mech_envs.systems.rigid_body_fast`: the batch as components x rows, the innermost
+loop over rows and free of branches, so LLVM vectorises it across rows.  ``1 / (d² sqrt(d²))``
+stands for numpy's ``d² ** -1.5`` because ``sqrt`` vectorises and ``pow`` does not (they differ in
+the last bit).
+
+TwoBody keeps a whole RK4 step of its six components in registers.  NBody works on blocks of
+``BLOCK`` rows with scratch arrays per RK4 stage: the pair loop (``i < j``, each pair's ``1/d³``
+computed once and used for both bodies, Newton's third law) runs outside the row loop, so one kernel
+serves any N and the row loop stays vectorisable; a block of 18 x 128 doubles per array stays in
+the L1/L2 cache.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mech_envs.fast import numba
+
+
+def njit(function):
+    """:func:`mech_envs.fast.njit` (cached on disk) with numpy's floating-point error model.
+
+    numba's default ("python") model turns a division by zero into a ZeroDivisionError, i.e. a
+    branch on every ``/ d³`` inside the row loop; that branch stopped LLVM from vectorising the loop
+    (measured: no ``vdivpd``/``vsqrtpd`` in the assembly, ~1 M Kepler rows/s).  numpy's model gives
+    inf/nan as the numpy reference does at a collision, which the tasks' ``numerically_bad`` catch.
+    """
+    if numba is None:
+        return function
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+
+
+def _inline(function):
+    """Inlined into its callers at compile time."""
+    return function if numba is None else numba.njit(inline="always", error_model="numpy")(function)
+
+
+# ----- TwoBody -------------------------------------------------------------------------------
+@_inline
+def _kepler_acceleration(x, y, z, ux, uy, uz, gamma):
+    """``-γ r / |r|³ + u``, rr = (x² + y²) + z² as ``TwoBody.derivative`` sums it.  One division
+    ``γ / |r|³`` instead of the reference's three ``(-γ x) / |r|³``: the divisions bound the kernel's
+    rate, and the results differ in the last bit only."""
+    rr = (x * x + y * y) + z * z
+    q = -gamma / (rr * math.sqrt(rr))
+    return q * x + ux, q * y + uy, q * z + uz
+
+
+@njit
+def two_body_columns(s, u, gamma, dt, substeps):
+    """``substeps`` RK4 steps over ``dt`` of the columns of ``s`` (6, B) in place, controls ``u`` (3, B)."""
+    h = dt / substeps
+    g = 0.5 * h
+    w = h / 6.0
+    X, Y, Z, VX, VY, VZ = s[0], s[1], s[2], s[3], s[4], s[5]
+    UX, UY, UZ = u[0], u[1], u[2]
+    for _ in range(substeps):
+        for r in range(s.shape[1]):
+            x, y, z, vx, vy, vz = X[r], Y[r], Z[r], VX[r], VY[r], VZ[r]
+            ux, uy, uz = UX[r], UY[r], UZ[r]
+            a1 = _kepler_acceleration(x, y, z, ux, uy, uz, gamma)  # k1 = (v, a1)
+            x2, y2, z2 = x + g * vx, y + g * vy, z + g * vz
+            vx2, vy2, vz2 = vx + g * a1[0], vy + g * a1[1], vz + g * a1[2]
+            a2 = _kepler_acceleration(x2, y2, z2, ux, uy, uz, gamma)  # k2 = (v2, a2)
+            x3, y3, z3 = x + g * vx2, y + g * vy2, z + g * vz2
+            vx3, vy3, vz3 = vx + g * a2[0], vy + g * a2[1], vz + g * a2[2]
+            a3 = _kepler_acceleration(x3, y3, z3, ux, uy, uz, gamma)  # k3 = (v3, a3)
+            x4, y4, z4 = x + h * vx3, y + h * vy3, z + h * vz3
+            vx4, vy4, vz4 = vx + h * a3[0], vy + h * a3[1], vz + h * a3[2]
+            a4 = _kepler_acceleration(x4, y4, z4, ux, uy, uz, gamma)  # k4 = (v4, a4)
+            X[r] = x + w * ((vx + 2.0 * (vx2 + vx3)) + vx4)
+            Y[r] = y + w * ((vy + 2.0 * (vy2 + vy3)) + vy4)
+            Z[r] = z + w * ((vz + 2.0 * (vz2 + vz3)) + vz4)
+            VX[r] = vx + w * ((a1[0] + 2.0 * (a2[0] + a3[0])) + a4[0])
+            VY[r] = vy + w * ((a1[1] + 2.0 * (a2[1] + a3[1])) + a4[1])
+            VZ[r] = vz + w * ((a1[2] + 2.0 * (a2[2] + a3[2])) + a4[2])
+    return s
+
+
+def integrate_two_body(rows: np.ndarray, controls: np.ndarray, gamma: float, dt: float, substeps: int) -> np.ndarray:
+    """RK4 of the rows (B, 6) under controls (B, 3): a new (B, 6) array."""
+    columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
+    two_body_columns(columns, np.ascontiguousarray(controls.T), gamma, dt, substeps)
+    return np.ascontiguousarray(columns.T)
+
+
+# ----- NBody, three bodies: a whole RK4 step in registers -------------------------------------
+@_inline
+def _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2):
+    """The nine accelerations of positions ``p`` (a 9-tuple), thrust ``u`` on body 3; each pair's
+    ``1/d³`` once, ``a_i = Σ_j G m_j (r_j - r_i) / d³`` summed over ascending j as the reference."""
+    dx01, dy01, dz01 = p[3] - p[0], p[4] - p[1], p[5] - p[2]
+    dx02, dy02, dz02 = p[6] - p[0], p[7] - p[1], p[8] - p[2]
+    dx12, dy12, dz12 = p[6] - p[3], p[7] - p[4], p[8] - p[5]
+    d2 = (dx01 * dx01 + dy01 * dy01) + dz01 * dz01
+    i01 = 1.0 / (d2 * math.sqrt(d2))
+    d2 = (dx02 * dx02 + dy02 * dy02) + dz02 * dz02
+    i02 = 1.0 / (d2 * math.sqrt(d2))
+    d2 = (dx12 * dx12 + dy12 * dy12) + dz12 * dz12
+    i12 = 1.0 / (d2 * math.sqrt(d2))
+    f01, f02, f10, f12, f20, f21 = i01 * gm1, i02 * gm2, i01 * gm0, i12 * gm2, i02 * gm0, i12 * gm1
+    return (f01 * dx01 + f02 * dx02, f01 * dy01 + f02 * dy02, f01 * dz01 + f02 * dz02,
+            -(f10 * dx01) + f12 * dx12, -(f10 * dy01) + f12 * dy12, -(f10 * dz01) + f12 * dz12,
+            (-(f20 * dx02) - f21 * dx12) + ux, (-(f20 * dy02) - f21 * dy12) + uy, (-(f20 * dz02) - f21 * dz12) + uz)
+
+
+@_inline
+def _axpy9(x, f, k):
+    """``x + f k`` of 9-tuples."""
+    return (x[0] + f * k[0], x[1] + f * k[1], x[2] + f * k[2], x[3] + f * k[3], x[4] + f * k[4],
+            x[5] + f * k[5], x[6] + f * k[6], x[7] + f * k[7], x[8] + f * k[8])
+
+
+@_inline
+def _rk4_sum9(x, w, k1, k2, k3, k4):
+    """``x + w (k1 + 2 (k2 + k3) + k4)`` of 9-tuples, summed as :func:`~mech_envs.integrators.rk4_step`."""
+    return (x[0] + w * ((k1[0] + 2.0 * (k2[0] + k3[0])) + k4[0]), x[1] + w * ((k1[1] + 2.0 * (k2[1] + k3[1])) + k4[1]),
+            x[2] + w * ((k1[2] + 2.0 * (k2[2] + k3[2])) + k4[2]), x[3] + w * ((k1[3] + 2.0 * (k2[3] + k3[3])) + k4[3]),
+            x[4] + w * ((k1[4] + 2.0 * (k2[4] + k3[4])) + k4[4]), x[5] + w * ((k1[5] + 2.0 * (k2[5] + k3[5])) + k4[5]),
+            x[6] + w * ((k1[6] + 2.0 * (k2[6] + k3[6])) + k4[6]), x[7] + w * ((k1[7] + 2.0 * (k2[7] + k3[7])) + k4[7]),
+            x[8] + w * ((k1[8] + 2.0 * (k2[8] + k3[8])) + k4[8]))
+
+
+LANES = 8  # rows per packed block of the three-body kernel
+# offsets into a packed block as unsigned integers: numba then emits no negative-index wraparound,
+# whose selects made the addresses non-consecutive and kept LLVM from vectorising (1.0 vs 4.8 M rows/s)
+_L = np.uint64(LANES)
+_VELOCITY = np.uint64(9 * LANES)
+_THRUST = np.uint64(18 * LANES)
+_BLOCK = np.uint64(21 * LANES)
+
+
+@_inline
+def _load9(x, i):
+    """``x[i], x[i + L], ..., x[i + 8 L]``: nine components of one row of a packed block."""
+    i1 = i + _L
+    i2 = i1 + _L
+    i3 = i2 + _L
+    i4 = i3 + _L
+    i5 = i4 + _L
+    i6 = i5 + _L
+    i7 = i6 + _L
+    i8 = i7 + _L
+    return (x[i], x[i1], x[i2], x[i3], x[i4], x[i5], x[i6], x[i7], x[i8])
+
+
+@_inline
+def _store9(x, i, values):
+    """The inverse of :func:`_load9`."""
+    i1 = i + _L
+    i2 = i1 + _L
+    i3 = i2 + _L
+    i4 = i3 + _L
+    i5 = i4 + _L
+    i6 = i5 + _L
+    i7 = i6 + _L
+    i8 = i7 + _L
+    x[i], x[i1], x[i2], x[i3], x[i4], x[i5], x[i6], x[i7], x[i8] = values
+
+
+@njit
+def three_body_blocks(x, gm0, gm1, gm2, dt, substeps):
+    """``substeps`` RK4 steps over ``dt`` in place of the packed blocks of ``x``, thrust on body 3.
+
+    ``x`` is flat: block after block of 21 x :data:`LANES` (the 18 state components, then the 3
+    thrust components, each over the block's rows).  Why packed: with the state as 18 separate row
+    arrays LLVM does not vectorise the row loop ("too many memory checks needed": it cannot prove 21
+    arrays apart); in one flat array at offsets it can compute, it needs no checks.
+    """
+    h = dt / substeps
+    g = 0.5 * h
+    w = h / 6.0
+    for q in range(np.uint64(x.size) // _BLOCK):
+        base = np.uint64(q) * _BLOCK
+        for _ in range(substeps):  # a block stays in L1 over the substeps
+            for lane in range(_L):  # the vectorised loop
+                r = base + np.uint64(lane)
+                p, v = _load9(x, r), _load9(x, r + _VELOCITY)
+                t = r + _THRUST
+                ux, uy, uz = x[t], x[t + _L], x[t + _L + _L]
+                a1 = _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2)  # k1 = (v, a1)
+                v2 = _axpy9(v, g, a1)
+                a2 = _three_body_acceleration(_axpy9(p, g, v), ux, uy, uz, gm0, gm1, gm2)  # k2 = (v2, a2)
+                v3 = _axpy9(v, g, a2)
+                a3 = _three_body_acceleration(_axpy9(p, g, v2), ux, uy, uz, gm0, gm1, gm2)  # k3 = (v3, a3)
+                v4 = _axpy9(v, h, a3)
+                a4 = _three_body_acceleration(_axpy9(p, h, v3), ux, uy, uz, gm0, gm1, gm2)  # k4 = (v4, a4)
+                # x + h/6 (k1 + 2 (k2 + k3) + k4), written out: a loop over the components here would
+                # be the innermost loop, and LLVM vectorises only that one
+                _store9(x, r, _rk4_sum9(p, w, v, v2, v3, v4))
+                _store9(x, r + _VELOCITY, _rk4_sum9(v, w, a1, a2, a3, a4))
+    return x
+
+
+@njit
+def _pack(rows, controls):
+    """Rows (B, 18) and thrusts (B, 3) as packed blocks (see :func:`three_body_blocks`); the last
+    block is padded with copies of the last row, so every lane integrates a real state."""
+    count = rows.shape[0]
+    blocks = (count + LANES - 1) // LANES
+    x = np.empty(blocks * 21 * LANES)
+    for b in range(blocks):
+        for lane in range(LANES):
+            row = min(b * LANES + lane, count - 1)
+            base = b * 21 * LANES + lane
+            for c in range(18):
+                x[base + c * LANES] = rows[row, c]
+            for c in range(3):
+                x[base + (18 + c) * LANES] = controls[row, c]
+    return x
+
+
+@njit
+def _unpack(x, count):
+    """The states (count, 18) of packed blocks."""
+    out = np.empty((count, 18))
+    for row in range(count):
+        base = (row // LANES) * 21 * LANES + row % LANES
+        for c in range(18):
+            out[row, c] = x[base + c * LANES]
+    return out
+
+
+def integrate_three_body(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """RK4 of the rows (B, 18) under the thrust (B, 3) on body 3, through :func:`three_body_blocks`."""
+    x = _pack(rows, controls)
+    three_body_blocks(x, gm[0], gm[1], gm[2], dt, substeps)
+    return _unpack(x, rows.shape[0])
+
+
+# ----- NBody, any N: blocks of rows, the pair loop outside the row loop ------------------------
+BLOCK = 128
+
+
+@njit
+def _nbody_derivative(y, u, gm, out, m):
+    """``out[:, :m] = (v, a)`` of the block ``y[:, :m]`` (6N, ·), thrust ``u[:, :m]`` on body N."""
+    n3 = y.shape[0] // 2
+    nb = n3 // 3
+    for c in range(n3):  # r' = v
+        yc, oc = y[n3 + c], out[c]
+        for r in range(m):
+            oc[r] = yc[r]
+    for c in range(n3, 2 * n3):
+        oc = out[c]
+        for r in range(m):
+            oc[r] = 0.0
+    for i in range(nb):
+        xi, yi, zi = y[3 * i], y[3 * i + 1], y[3 * i + 2]
+        axi, ayi, azi = out[n3 + 3 * i], out[n3 + 3 * i + 1], out[n3 + 3 * i + 2]
+        gmi = gm[i]
+        for j in range(i + 1, nb):
+            xj, yj, zj = y[3 * j], y[3 * j + 1], y[3 * j + 2]
+            axj, ayj, azj = out[n3 + 3 * j], out[n3 + 3 * j + 1], out[n3 + 3 * j + 2]
+            gmj = gm[j]
+            for r in range(m):
+                dx, dy, dz = xj[r] - xi[r], yj[r] - yi[r], zj[r] - zi[r]  # r_j - r_i
+                d2 = (dx * dx + dy * dy) + dz * dz
+                inv3 = 1.0 / (d2 * math.sqrt(d2))
+                fi, fj = inv3 * gmj, inv3 * gmi
+                axi[r] += fi * dx
+                ayi[r] += fi * dy
+                azi[r] += fi * dz
+                axj[r] -= fj * dx
+                ayj[r] -= fj * dy
+                azj[r] -= fj * dz
+    last = 2 * n3 - 3
+    for c in range(3):
+        oc, uc = out[last + c], u[c]
+        for r in range(m):
+            oc[r] += uc[r]
+
+
+@njit
+def _stage(y, x, k, factor, m):
+    """``y[:, :m] = x[:, :m] + factor * k[:, :m]``."""
+    for c in range(x.shape[0]):
+        yc, xc, kc = y[c], x[c], k[c]
+        for r in range(m):
+            yc[r] = xc[r] + factor * kc[r]
+
+
+@njit
+def nbody_columns(s, u, gm, dt, substeps):
+    """``substeps`` RK4 steps over ``dt`` of the columns of ``s`` (6N, B) in place, thrust ``u`` (3, B)
+    on body N, in blocks of :data:`BLOCK` rows."""
+    h = dt / substeps
+    g = 0.5 * h
+    w = h / 6.0
+    n = s.shape[0]
+    x = np.empty((n, BLOCK))
+    ub = np.empty((3, BLOCK))
+    y = np.empty((n, BLOCK))
+    k1 = np.empty((n, BLOCK))
+    k23 = np.empty((n, BLOCK))
+    k = np.empty((n, BLOCK))
+    for start in range(0, s.shape[1], BLOCK):
+        m = min(BLOCK, s.shape[1] - start)
+        for c in range(n):
+            for r in range(m):
+                x[c, r] = s[c, start + r]
+        for c in range(3):
+            for r in range(m):
+                ub[c, r] = u[c, start + r]
+        for _ in range(substeps):
+            _nbody_derivative(x, ub, gm, k1, m)
+            _stage(y, x, k1, g, m)
+            _nbody_derivative(y, ub, gm, k23, m)
+            _stage(y, x, k23, g, m)
+            _nbody_derivative(y, ub, gm, k, m)
+            for c in range(n):  # k2 + k3, summed first as in rk4_step
+                kc, k23c = k[c], k23[c]
+                for r in range(m):
+                    k23c[r] += kc[r]
+            _stage(y, x, k, h, m)
+            _nbody_derivative(y, ub, gm, k, m)
+            for c in range(n):  # x + h/6 (k1 + 2 (k2 + k3) + k4)
+                xc, k1c, k23c, kc = x[c], k1[c], k23[c], k[c]
+                for r in range(m):
+                    xc[r] = xc[r] + w * ((k1c[r] + 2.0 * k23c[r]) + kc[r])
+        for c in range(n):
+            for r in range(m):
+                s[c, start + r] = x[c, r]
+    return s
+
+
+def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """RK4 of the rows (B, 6N) under the thrust (B, 3) on body N: a new (B, 6N) array."""
+    if gm.size == 3:
+        return integrate_three_body(rows, controls, gm, dt, substeps)
+    columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
+    nbody_columns(columns, np.ascontiguousarray(controls.T), gm, dt, substeps)
+    return np.ascontiguousarray(columns.T)
