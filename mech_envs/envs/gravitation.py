@@ -12,7 +12,7 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import arrays, validation
 from mech_envs.envs.base import MechEnv
 from mech_envs.render.gravitation import draw_heliocentric, draw_synodic, ellipse_points
 from mech_envs.rotations import cross
@@ -22,6 +22,7 @@ from mech_envs.systems.gravitation import (
     TwoBody,
     collinear_lagrange_points,
     elements_from_state,
+    semi_major_axis,
     hohmann_delta_v,
     closest_approach,
     state_from_elements,
@@ -30,7 +31,7 @@ from mech_envs.systems.gravitation import (
 
 
 def _unit(x: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    n = np.sqrt(np.sum(x * x, axis=-1, keepdims=True))
+    n = arrays.norm(x)[..., None]
     return np.where(n > 0, x / np.where(n > 0, n, 1.0), fallback)
 
 
@@ -41,11 +42,11 @@ class _ThrustTask(MechEnv):
 
     def thrust_fraction(self, action: np.ndarray) -> np.ndarray:
         """``|thrust| / max_thrust`` of a clipped action: ``min(|action|, 1)`` (...,)."""
-        return np.minimum(np.sqrt(np.sum(action * action, axis=-1)), 1.0)
+        return np.minimum(arrays.norm(action), 1.0)
 
     def scaled_action(self, action: np.ndarray) -> np.ndarray:
         """The action with its norm capped at 1: the thrust direction times ``thrust_fraction``."""
-        norm = np.sqrt(np.sum(action * action, axis=-1, keepdims=True))
+        norm = arrays.norm(action)[..., None]
         return action / np.maximum(norm, 1.0)
 
     def initial_memory(self, state):
@@ -215,23 +216,25 @@ class KeplerTransferEnv(_ThrustTask):
 
     def distance_to_target(self, state: np.ndarray):
         """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
-        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
-        inverse_a = 2.0 / r - np.sum(state[..., 3:] ** 2, axis=-1) / self.system.gamma
-        e = np.sqrt(np.sum(self.system.eccentricity_vector(state) ** 2, axis=-1))
+        r = arrays.norm(state[..., :3])
+        inverse_a = 2.0 / r - arrays.dot(state[..., 3:], state[..., 3:]) / self.system.gamma
+        e = arrays.norm(self.system.eccentricity_vector(state))
         return np.abs(self.target_orbit[0] * inverse_a - 1.0), np.abs(e - self.target_orbit[1])
 
     def potential(self, state: np.ndarray) -> np.ndarray:
         da, de = self.distance_to_target(state)
         return -self.shaping_scale * (da + de)
 
-    def outcome(self, state: np.ndarray):
-        """(success, fell into the Sun, escaped), batched."""
-        el = elements_from_state(state, self.system.gamma)
-        success = (np.abs(el["a"] - self.target_orbit[0]) < self.a_tolerance) & (np.abs(el["e"] - self.target_orbit[1]) < self.e_tolerance)
-        r = np.sqrt(np.sum(state[..., :3] ** 2, axis=-1))
+    def outcome(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """The task's reading of state(s): osculating ``a`` and ``e``, and ``is_success``,
+        ``fell_into_sun``, ``escaped``, batched.  :meth:`update_memory` keeps it in the episode memory,
+        so that :meth:`is_terminal` and :meth:`task_info` read it instead of computing it again."""
+        r, v = state[..., :3], state[..., 3:]
+        a, e = semi_major_axis(r, v, self.system.gamma), arrays.norm(self.system.eccentricity_vector(state))
+        success = (np.abs(a - self.target_orbit[0]) < self.a_tolerance) & (np.abs(e - self.target_orbit[1]) < self.e_tolerance)
         # inside the Sun's floor now or on a conic that plunges below it before the next step
-        sun = closest_approach(state[..., :3], state[..., 3:], self.system.gamma, self.dt) < self.sun_radius
-        return success, sun, r > self.escape_radius
+        sun = closest_approach(r, v, self.system.gamma, self.dt) < self.sun_radius
+        return {"a": a, "e": e, "is_success": success, "fell_into_sun": sun, "escaped": arrays.norm(r) > self.escape_radius}
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
@@ -243,13 +246,13 @@ class KeplerTransferEnv(_ThrustTask):
         radial, along, normal = self.local_frame(state)
         r, v = state[..., :3], state[..., 3:]
         a_star, e_star = self.target_orbit
-        inverse_a = 2.0 / np.sqrt(np.sum(r * r, axis=-1)) - np.sum(v * v, axis=-1) / self.system.gamma
+        inverse_a = 2.0 / arrays.norm(r) - arrays.dot(v, v) / self.system.gamma
         ecc = self.system.eccentricity_vector(state)
         return np.stack([
-            np.sum(r * radial, axis=-1) / a_star - 1.0, r[..., 2] / a_star,
-            np.sum(v * radial, axis=-1) / self.speed_scale, np.sum(v * along, axis=-1) / self.speed_scale, v[..., 2] / self.speed_scale,
-            a_star * inverse_a - 1.0, np.sqrt(np.sum(ecc * ecc, axis=-1)) - e_star,
-            np.sum(ecc * radial, axis=-1), np.sum(ecc * along, axis=-1),
+            arrays.dot(r, radial) / a_star - 1.0, r[..., 2] / a_star,
+            arrays.dot(v, radial) / self.speed_scale, arrays.dot(v, along) / self.speed_scale, v[..., 2] / self.speed_scale,
+            a_star * inverse_a - 1.0, arrays.norm(ecc) - e_star,
+            arrays.dot(ecc, radial), arrays.dot(ecc, along),
         ], axis=-1)
 
     def control(self, action, state):
@@ -260,13 +263,18 @@ class KeplerTransferEnv(_ThrustTask):
     def reward(self, previous, state, action):
         shaping = self.potential(state) - self.potential(previous)
         fuel = -self.fuel_weight * self.max_thrust * self.thrust_fraction(action) * self.dt
-        success, sun, escape = self.outcome(state)
-        terminal = self.success_bonus * success - self.failure_penalty * (sun | escape)
+        out = self.outcome(state)
+        terminal = self.success_bonus * out["is_success"] - self.failure_penalty * (out["fell_into_sun"] | out["escaped"])
         return shaping + fuel + terminal, {"shaping": shaping, "fuel": fuel, "terminal": terminal}
 
+    def initial_memory(self, state):
+        return {**super().initial_memory(state), **self.outcome(state)}
+
+    def update_memory(self, memory, state):
+        return {**memory, **self.outcome(state)}
+
     def is_terminal(self, state, memory):
-        success, sun, escape = self.outcome(state)
-        return success | sun | escape
+        return memory["is_success"] | memory["fell_into_sun"] | memory["escaped"]
 
     def numerically_bad(self, state):
         finite = np.all(np.isfinite(state), axis=-1)
@@ -275,10 +283,8 @@ class KeplerTransferEnv(_ThrustTask):
         return ~finite | step_too_coarse(np.maximum(closest, self.sun_radius), self.system.gamma, self.dt / self.substeps)
 
     def task_info(self, state, memory, terminated):
-        el = elements_from_state(state, self.system.gamma)
-        success, sun, escape = self.outcome(state)
-        return {"a": el["a"], "e": el["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": np.full(el["a"].shape, self.hohmann_delta_v),
-                "is_success": success, "fell_into_sun": sun, "escaped": escape}
+        return {"a": memory["a"], "e": memory["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": np.full(np.shape(memory["a"]), self.hohmann_delta_v),
+                "is_success": memory["is_success"], "fell_into_sun": memory["fell_into_sun"], "escaped": memory["escaped"]}
 
     def trail_point(self, state):
         return state[:3].copy()
@@ -451,24 +457,31 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         return np.concatenate([d[..., :3] / self.radius, d[..., 3:] / (self.radius * self.mean_motion)], axis=-1)
 
     def distance(self, state):
-        return np.sqrt(np.sum(self.offset(state)[..., :3] ** 2, axis=-1))
+        return arrays.norm(self.offset(state)[..., :3])
 
     def reward(self, previous, state, action):
         held = 1.0 - 0.5 * np.minimum(self.distance(state) / self.radius, 1.0)
         fuel = -self.fuel_weight * self.thrust_fraction(action)
         return held + fuel, {"held": held, "fuel": fuel}
 
+    def readings(self, state):
+        """The task's reading of state(s), kept in the episode memory by :meth:`update_memory` so that
+        :meth:`is_terminal` and :meth:`task_info` read it instead of computing it again."""
+        return {"distance_from_l1": self.distance(state), "collided": self.collided(state)}
+
     def initial_memory(self, state):
-        return {**super().initial_memory(state), "worst_distance": self.distance(state)}
+        now = self.readings(state)
+        return {**super().initial_memory(state), **now, "worst_distance": now["distance_from_l1"]}
 
     def update_memory(self, memory, state):
-        return {**memory, "worst_distance": np.maximum(memory["worst_distance"], self.distance(state))}
+        now = self.readings(state)
+        return {**memory, **now, "worst_distance": np.maximum(memory["worst_distance"], now["distance_from_l1"])}
 
     def is_terminal(self, state, memory):
-        return (self.distance(state) > self.radius) | self.collided(state)
+        return (memory["distance_from_l1"] > self.radius) | memory["collided"]
 
     def task_info(self, state, memory, terminated):
-        return {"distance_from_l1": self.distance(state), "delta_v": memory["delta_v"], "collided": self.collided(state),
+        return {"distance_from_l1": memory["distance_from_l1"], "delta_v": memory["delta_v"], "collided": memory["collided"],
                 "is_success": (memory["worst_distance"] <= self.radius) & ~terminated}
 
     def render_frame(self, state):
@@ -584,16 +597,19 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         """The craft's distance from the Moon and its two-body energy about it, ``½|v - v_M|² - G m2 / d``."""
         r, v = self.system.positions(state), self.system.velocities(state)
         dr, dv = r[..., 2, :] - r[..., 1, :], v[..., 2, :] - v[..., 1, :]
-        d = np.sqrt(np.sum(dr * dr, axis=-1))
-        return d, 0.5 * np.sum(dv * dv, axis=-1) - self.system.gm[1] / d
+        d = arrays.norm(dr)
+        return d, 0.5 * arrays.dot(dv, dv) - self.system.gm[1] / d
 
     def captured(self, state):
-        d, energy = self.moon_relative(state)
-        return (d < self.capture_radius) & (energy < 0)
+        return self.is_capture(*self.moon_relative(state))
+
+    def is_capture(self, distance, energy):
+        """Within ``capture_radius`` of the Moon and bound to it (two-body energy < 0)."""
+        return (distance < self.capture_radius) & (energy < 0)
 
     def escaped(self, state):
         origin = self.system.synodic_frame(state)[0]
-        return np.sqrt(np.sum((self.system.positions(state)[..., 2, :] - origin) ** 2, axis=-1)) > self.escape_distance
+        return arrays.norm(self.system.positions(state)[..., 2, :] - origin) > self.escape_distance
 
     def potential(self, state):
         return -self.shaping_scale * np.minimum(self.moon_relative(state)[0], 2.0)
@@ -620,19 +636,27 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         terminal = self.capture_reward * self.captured(state) - self.failure_penalty * failure
         return shaping + fuel + terminal, {"shaping": shaping, "fuel": fuel, "terminal": terminal}
 
+    def readings(self, state):
+        """The task's reading of state(s), kept in the episode memory by :meth:`update_memory` so that
+        :meth:`is_terminal` and :meth:`task_info` read it instead of computing it again."""
+        d, energy = self.moon_relative(state)
+        return {"distance_from_moon": d, "moon_energy": energy, "collided": self.collided(state), "escaped": self.escaped(state)}
+
     def initial_memory(self, state):
-        return {**super().initial_memory(state), "held": np.zeros(state.shape[:-1], dtype=np.int64)}
+        return {**super().initial_memory(state), **self.readings(state), "held": np.zeros(state.shape[:-1], dtype=np.int64)}
 
     def update_memory(self, memory, state):
-        return {**memory, "held": np.where(self.captured(state), memory["held"] + 1, 0)}
+        now = self.readings(state)
+        captured = self.is_capture(now["distance_from_moon"], now["moon_energy"])
+        return {**memory, **now, "held": np.where(captured, memory["held"] + 1, 0)}
 
     def is_terminal(self, state, memory):
-        return (memory["held"] >= self.hold_steps) | self.collided(state) | self.escaped(state)
+        return (memory["held"] >= self.hold_steps) | memory["collided"] | memory["escaped"]
 
     def task_info(self, state, memory, terminated):
-        d, energy = self.moon_relative(state)
-        return {"distance_from_moon": d, "moon_energy": energy, "captured_steps": memory["held"], "delta_v": memory["delta_v"],
-                "collided": self.collided(state), "escaped": self.escaped(state), "is_success": memory["held"] >= self.hold_steps}
+        return {"distance_from_moon": memory["distance_from_moon"], "moon_energy": memory["moon_energy"], "captured_steps": memory["held"],
+                "delta_v": memory["delta_v"], "collided": memory["collided"], "escaped": memory["escaped"],
+                "is_success": memory["held"] >= self.hold_steps}
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])

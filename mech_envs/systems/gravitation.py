@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import fast as fast_path
-from mech_envs import validation
+from mech_envs import arrays, validation
 from mech_envs.rotations import cross
 from mech_envs.systems import gravitation_fast
 from mech_envs.systems.base import System
@@ -51,7 +51,8 @@ PLANETS: dict[str, tuple[float, float]] = {
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(x * x, axis=-1))
+    """Euclidean norm over the last axis (numpy's bits, without np.sum's small-axis overhead)."""
+    return arrays.norm(x)
 
 
 class NBody(System):
@@ -113,7 +114,7 @@ class NBody(System):
         """(..., N, 3) gravitational accelerations ``-G Σ_j m_j (r_i - r_j) / |r_i - r_j|³``."""
         r = self.positions(state)
         d = r[..., None, :, :] - r[..., :, None, :]  # d[..., i, j] = r_j - r_i
-        dist2 = np.sum(d * d, axis=-1)
+        dist2 = arrays.dot(d, d)
         # the diagonal (i = j) gets 1 added before the power and is then zeroed: no 0/0
         inv3 = (dist2 + (1.0 - self._off_diagonal)) ** -1.5 * self._off_diagonal
         return np.einsum("...ij,...ijk->...ik", inv3 * self.gm, d)
@@ -136,7 +137,8 @@ class NBody(System):
 
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
-        return 0.5 * np.sum(self.masses * np.sum(self.velocities(state) ** 2, axis=-1), axis=-1)
+        v = self.velocities(state)
+        return 0.5 * arrays.sum_last(self.masses * arrays.dot(v, v))
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
         """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``."""
@@ -192,7 +194,7 @@ class NBody(System):
         x_axis = d / _norm(d)[..., None]
         z_axis = h / _norm(h)[..., None]
         axes = np.stack([x_axis, cross(z_axis, x_axis), z_axis], axis=-2)
-        omega = h / np.sum(d * d, axis=-1)[..., None]
+        omega = h / arrays.dot(d, d)[..., None]
         return origin, origin_velocity, axes, omega
 
     def to_synodic(self, state: np.ndarray, body: int = -1) -> np.ndarray:
@@ -225,7 +227,7 @@ class NBody(System):
         r, v = self.positions(state), self.velocities(state)
         rho, vel = r[..., 2, :] - origin, v[..., 2, :] - origin_velocity
         potential = self.gm[0] / _norm(r[..., 2, :] - r[..., 0, :]) + self.gm[1] / _norm(r[..., 2, :] - r[..., 1, :])
-        return 2.0 * potential + 2.0 * np.sum(omega * cross(rho, vel), axis=-1) - np.sum(vel * vel, axis=-1)
+        return 2.0 * potential + 2.0 * arrays.dot(omega, cross(rho, vel)) - arrays.dot(vel, vel)
 
     def circular_primaries(self, separation: float = 1.0, phase=0.0) -> np.ndarray:
         """Positions and velocities (..., 2, 3), (..., 2, 3) of primaries 1 and 2 on their circular
@@ -314,7 +316,7 @@ class TwoBody(System):
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``ε = |v|²/2 - γ/|r|`` (per unit reduced mass)."""
-        return 0.5 * np.sum(state[..., 3:] ** 2, axis=-1) - self.gamma / _norm(state[..., :3])
+        return 0.5 * arrays.dot(state[..., 3:], state[..., 3:]) - self.gamma / _norm(state[..., :3])
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """Specific angular momentum ``h = r x v``; twice the areal velocity (Kepler's second law)."""
@@ -346,6 +348,13 @@ def eccentricity_vector(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
     return cross(v, cross(r, v)) / gamma - r / _norm(r)[..., None]
 
 
+def semi_major_axis(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
+    """``a = -γ / 2ε``, ``ε = |v|²/2 - γ/|r|`` (negative for hyperbolae, inf for a parabola), batched."""
+    energy = 0.5 * arrays.dot(v, v) - gamma / _norm(r)
+    with np.errstate(divide="ignore"):
+        return -gamma / (2.0 * energy)
+
+
 def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray]:
     """Classical elements of a relative state (..., 6), batched.
 
@@ -358,10 +367,7 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     r, v = state[..., :3], state[..., 3:]
     h = cross(r, v)
     h_norm = _norm(h)
-    rn = _norm(r)
-    energy = 0.5 * np.sum(v * v, axis=-1) - gamma / rn
-    with np.errstate(divide="ignore"):
-        a = -gamma / (2.0 * energy)
+    a = semi_major_axis(r, v, gamma)
     e_vec = eccentricity_vector(r, v, gamma)
     e = _norm(e_vec)
     radial = h_norm == 0  # a radial (degenerate) orbit: take the plane normal as z
@@ -375,9 +381,9 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     circular = e <= 1e-12
     p_hat = np.where(circular[..., None], node_hat, e_vec / np.where(circular, 1.0, e)[..., None])  # toward periapsis
     node_normal = cross(h_hat, node_hat)
-    periapsis_argument = np.where(circular, 0.0, np.arctan2(np.sum(p_hat * node_normal, axis=-1), np.sum(p_hat * node_hat, axis=-1)))
+    periapsis_argument = np.where(circular, 0.0, np.arctan2(arrays.dot(p_hat, node_normal), arrays.dot(p_hat, node_hat)))
     q_hat = cross(h_hat, p_hat)
-    true_anomaly = np.arctan2(np.sum(r * q_hat, axis=-1), np.sum(r * p_hat, axis=-1))
+    true_anomaly = np.arctan2(arrays.dot(r, q_hat), arrays.dot(r, p_hat))
     return {"a": a, "e": e, "inclination": inclination, "ascending_node": ascending_node,
             "periapsis_argument": periapsis_argument, "true_anomaly": true_anomaly}
 
@@ -445,7 +451,7 @@ def periapsis_distance(rel_r: np.ndarray, rel_v: np.ndarray, gm) -> np.ndarray:
     """Periapsis ``q = p / (1 + e)`` of the two-body conic about a mass ``gm`` through the relative
     position and velocity (..., 3): ``p = |r x v|² / gm``, e from the eccentricity vector."""
     h = cross(rel_r, rel_v)
-    return np.sum(h * h, axis=-1) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
+    return arrays.dot(h, h) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
 
 
 def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.ndarray:
@@ -458,7 +464,7 @@ def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.
     otherwise the current distance.
     """
     r = _norm(rel_r)
-    radial_speed = np.sum(rel_r * rel_v, axis=-1) / r
+    radial_speed = arrays.dot(rel_r, rel_v) / r
     q = periapsis_distance(rel_r, rel_v, gm)
     imminent = (radial_speed < 0) & (r - q < -2.0 * radial_speed * dt)
     return np.where(imminent, np.minimum(q, r), r)
