@@ -148,3 +148,25 @@ def test_gravitation_kernels_give_inf_not_an_exception_at_a_collision():
     with np.errstate(all="ignore"):
         assert not np.all(np.isfinite(TwoBody().integrate(np.zeros(6), np.zeros(3), 0.01, 1)))
         assert not np.all(np.isfinite(NBody((1.0, 1.0, 0.0)).integrate(np.zeros(18), np.zeros(3), 0.01, 1)))
+
+
+def test_conic_kernel_matches_reference():
+    """gravitation.conic (compiled) against conic_reference (the numpy functions), on bound, unbound,
+    plunging and radial conics, batched and for one state."""
+    from mech_envs.systems.gravitation import conic, conic_reference
+
+    rng = np.random.default_rng(5)
+    r = rng.normal(0.0, 1.0, (500, 3))
+    v = rng.normal(0.0, 1.0, (500, 3)) * rng.uniform(0.1, 10.0, (500, 1))
+    v[:50] = -r[:50] * rng.uniform(0.1, 5.0, (50, 1))  # radial plunges: the look-ahead branch
+    for gm, dt in ((4 * np.pi**2, 0.01), (0.01215, 0.05)):
+        fast_out, reference = conic(r, v, gm, dt), conic_reference(r, v, gm, dt)
+        assert set(fast_out) == set(reference)
+        for key in reference:
+            np.testing.assert_allclose(fast_out[key], reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
+            assert np.shape(fast_out[key]) == np.shape(reference[key])
+        assert np.any(reference["closest"] < reference["r"])  # the look-ahead was exercised
+        one, one_reference = conic(r[7], v[7], gm, dt), conic_reference(r[7], v[7], gm, dt)
+        for key in reference:
+            np.testing.assert_allclose(one[key], one_reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
+            assert np.shape(one[key]) == np.shape(one_reference[key])

@@ -22,9 +22,8 @@ from mech_envs.systems.gravitation import (
     TwoBody,
     collinear_lagrange_points,
     elements_from_state,
-    semi_major_axis,
     hohmann_delta_v,
-    closest_approach,
+    conic,
     state_from_elements,
     step_too_coarse,
 )
@@ -214,27 +213,31 @@ class KeplerTransferEnv(_ThrustTask):
         radial = _unit(r * np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
         return radial, cross(z, radial), z
 
-    def distance_to_target(self, state: np.ndarray):
-        """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
-        r = arrays.norm(state[..., :3])
-        inverse_a = 2.0 / r - arrays.dot(state[..., 3:], state[..., 3:]) / self.system.gamma
-        e = arrays.norm(self.system.eccentricity_vector(state))
-        return np.abs(self.target_orbit[0] * inverse_a - 1.0), np.abs(e - self.target_orbit[1])
+    def conic(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """The osculating conic of state(s) (:func:`~mech_envs.systems.gravitation.conic`): the hooks
+        below take it as an argument so that each step evaluates it once per state."""
+        return conic(state[..., :3], state[..., 3:], self.system.gamma, self.dt)
 
-    def potential(self, state: np.ndarray) -> np.ndarray:
-        da, de = self.distance_to_target(state)
+    def distance_to_target(self, state: np.ndarray, osculating=None):
+        """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
+        c = self.conic(state) if osculating is None else osculating
+        inverse_a = 2.0 / c["r"] - arrays.dot(state[..., 3:], state[..., 3:]) / self.system.gamma
+        return np.abs(self.target_orbit[0] * inverse_a - 1.0), np.abs(c["e"] - self.target_orbit[1])
+
+    def potential(self, state: np.ndarray, osculating=None) -> np.ndarray:
+        da, de = self.distance_to_target(state, osculating)
         return -self.shaping_scale * (da + de)
 
-    def outcome(self, state: np.ndarray) -> dict[str, np.ndarray]:
+    def outcome(self, state: np.ndarray, osculating=None) -> dict[str, np.ndarray]:
         """The task's reading of state(s): osculating ``a`` and ``e``, and ``is_success``,
         ``fell_into_sun``, ``escaped``, batched.  :meth:`update_memory` keeps it in the episode memory,
         so that :meth:`is_terminal` and :meth:`task_info` read it instead of computing it again."""
-        r, v = state[..., :3], state[..., 3:]
-        a, e = semi_major_axis(r, v, self.system.gamma), arrays.norm(self.system.eccentricity_vector(state))
+        c = self.conic(state) if osculating is None else osculating
+        a, e = c["a"], c["e"]
         success = (np.abs(a - self.target_orbit[0]) < self.a_tolerance) & (np.abs(e - self.target_orbit[1]) < self.e_tolerance)
         # inside the Sun's floor now or on a conic that plunges below it before the next step
-        sun = closest_approach(r, v, self.system.gamma, self.dt) < self.sun_radius
-        return {"a": a, "e": e, "is_success": success, "fell_into_sun": sun, "escaped": arrays.norm(r) > self.escape_radius}
+        sun = c["closest"] < self.sun_radius
+        return {"a": a, "e": e, "is_success": success, "fell_into_sun": sun, "escaped": c["r"] > self.escape_radius}
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
@@ -246,12 +249,13 @@ class KeplerTransferEnv(_ThrustTask):
         radial, along, normal = self.local_frame(state)
         r, v = state[..., :3], state[..., 3:]
         a_star, e_star = self.target_orbit
-        inverse_a = 2.0 / arrays.norm(r) - arrays.dot(v, v) / self.system.gamma
-        ecc = self.system.eccentricity_vector(state)
+        c = self.conic(state)
+        inverse_a = 2.0 / c["r"] - arrays.dot(v, v) / self.system.gamma
+        ecc = c["e_vec"]
         return np.stack([
             arrays.dot(r, radial) / a_star - 1.0, r[..., 2] / a_star,
             arrays.dot(v, radial) / self.speed_scale, arrays.dot(v, along) / self.speed_scale, v[..., 2] / self.speed_scale,
-            a_star * inverse_a - 1.0, arrays.norm(ecc) - e_star,
+            a_star * inverse_a - 1.0, c["e"] - e_star,
             arrays.dot(ecc, radial), arrays.dot(ecc, along),
         ], axis=-1)
 
@@ -261,9 +265,10 @@ class KeplerTransferEnv(_ThrustTask):
         return a[..., :1] * radial + a[..., 1:2] * along + a[..., 2:3] * normal
 
     def reward(self, previous, state, action):
-        shaping = self.potential(state) - self.potential(previous)
+        osculating = self.conic(state)
+        shaping = self.potential(state, osculating) - self.potential(previous)
         fuel = -self.fuel_weight * self.max_thrust * self.thrust_fraction(action) * self.dt
-        out = self.outcome(state)
+        out = self.outcome(state, osculating)
         terminal = self.success_bonus * out["is_success"] - self.failure_penalty * (out["fell_into_sun"] | out["escaped"])
         return shaping + fuel + terminal, {"shaping": shaping, "fuel": fuel, "terminal": terminal}
 
@@ -279,7 +284,7 @@ class KeplerTransferEnv(_ThrustTask):
     def numerically_bad(self, state):
         finite = np.all(np.isfinite(state), axis=-1)
         state = np.where(finite[..., None], state, 1.0)
-        closest = closest_approach(state[..., :3], state[..., 3:], self.system.gamma, self.dt)
+        closest = self.conic(state)["closest"]
         return ~finite | step_too_coarse(np.maximum(closest, self.sun_radius), self.system.gamma, self.dt / self.substeps)
 
     def task_info(self, state, memory, terminated):
@@ -332,7 +337,7 @@ class _EarthMoonTask(_ThrustTask):
 
     def closest_approaches(self, state):
         """The craft's closest expected approach to the Earth and to the Moon before the next step."""
-        return [closest_approach(*self.relative_to_primary(state, k), self.system.gm[k], self.dt) for k in (0, 1)]
+        return [conic(*self.relative_to_primary(state, k), self.system.gm[k], self.dt)["closest"] for k in (0, 1)]
 
     def collided(self, state):
         """Inside a primary now, or on a two-body conic that plunges into it before the next step."""

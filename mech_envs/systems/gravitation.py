@@ -468,3 +468,29 @@ def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.
     q = periapsis_distance(rel_r, rel_v, gm)
     imminent = (radial_speed < 0) & (r - q < -2.0 * radial_speed * dt)
     return np.where(imminent, np.minimum(q, r), r)
+
+
+def conic(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
+    """The two-body conic about a mass ``gm`` through relative position(s) and velocity(ies) (..., 3),
+    what the tasks read from it: ``r`` = |rel_r|, ``a`` (:func:`semi_major_axis`), ``e_vec``
+    (:func:`eccentricity_vector`, (..., 3)), ``e`` = |e_vec| and ``closest`` (:func:`closest_approach`
+    within ``dt``).
+
+    On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.conic_rows`), the
+    numpy functions named above being its reference (:func:`conic_reference`; tests/test_fast.py
+    holds the two to 1e-12): the tasks evaluate these on every step of every env, where ~60 numpy
+    calls on (B, 3) arrays dominated the vector step.
+    """
+    if not (fast_path.ENABLED and fast_path.numba is not None):
+        return conic_reference(rel_r, rel_v, gm, dt)
+    rel_r, rel_v, lead = fast_path.as_rows(rel_r, rel_v, 3)
+    out = gravitation_fast.conic_rows(rel_r, rel_v, float(gm), float(dt), np.empty((7, rel_r.shape[0])))
+    out = out.reshape((7,) + lead)
+    return {"r": out[0], "a": out[1], "e_vec": np.stack([out[2], out[3], out[4]], axis=-1), "e": out[5], "closest": out[6]}
+
+
+def conic_reference(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
+    """:func:`conic` from the numpy functions."""
+    e_vec = eccentricity_vector(rel_r, rel_v, gm)
+    return {"r": _norm(rel_r), "a": semi_major_axis(rel_r, rel_v, gm), "e_vec": e_vec, "e": _norm(e_vec),
+            "closest": closest_approach(rel_r, rel_v, gm, dt)}

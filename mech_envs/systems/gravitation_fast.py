@@ -342,3 +342,29 @@ def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: 
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
     nbody_columns(columns, np.ascontiguousarray(controls.T), gm, dt, substeps)
     return np.ascontiguousarray(columns.T)
+
+
+# ----- the two-body conic through a relative state (the tasks' hot geometry) -------------------
+@njit
+def conic_rows(rel_r, rel_v, gm, dt, out):
+    """Per row of ``rel_r``, ``rel_v`` (B, 3) about a mass ``gm``: ``out`` (7, B) = |r|, a, e_x, e_y,
+    e_z, e, closest approach within ``dt``.  The formulas of ``gravitation.semi_major_axis``,
+    ``eccentricity_vector``, ``periapsis_distance`` and ``closest_approach`` (the numpy reference,
+    tests/test_fast.py), in their order of operations, one pass instead of ~60 numpy calls."""
+    for i in range(rel_r.shape[0]):
+        x, y, z = rel_r[i, 0], rel_r[i, 1], rel_r[i, 2]
+        vx, vy, vz = rel_v[i, 0], rel_v[i, 1], rel_v[i, 2]
+        rn = math.sqrt((x * x + y * y) + z * z)
+        energy = 0.5 * ((vx * vx + vy * vy) + vz * vz) - gm / rn
+        hx, hy, hz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx  # h = r x v
+        ex = (vy * hz - vz * hy) / gm - x / rn  # e = v x h / gm - r / |r|
+        ey = (vz * hx - vx * hz) / gm - y / rn
+        ez = (vx * hy - vy * hx) / gm - z / rn
+        e = math.sqrt((ex * ex + ey * ey) + ez * ez)
+        q = ((hx * hx + hy * hy) + hz * hz) / gm / (1.0 + e)
+        radial_speed = ((x * vx + y * vy) + z * vz) / rn
+        closest = rn
+        if radial_speed < 0 and rn - q < -2.0 * radial_speed * dt:
+            closest = min(q, rn)
+        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = rn, -gm / (2.0 * energy), ex, ey, ez, e, closest
+    return out
