@@ -170,3 +170,15 @@ def test_conic_kernel_matches_reference():
         for key in reference:
             np.testing.assert_allclose(one[key], one_reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
             assert np.shape(one[key]) == np.shape(one_reference[key])
+
+
+@pytest.mark.parametrize("masses", [(1 - 0.01215, 0.01215, 0.0), (1.0, 0.5, 0.2, 0.1)])
+def test_synodic_frame_kernel_matches_reference(masses):
+    from mech_envs.systems.gravitation import NBody
+
+    system = NBody(masses)
+    states = random_gravitation_states(system, np.random.default_rng(6), 300)
+    for s in (states, states[4], states[:6].reshape(2, 3, -1)):
+        for fast_part, reference_part in zip(system.synodic_frame(s), system.synodic_frame_reference(s)):
+            assert fast_part.shape == reference_part.shape
+            np.testing.assert_allclose(fast_part, reference_part, rtol=1e-12, atol=1e-12)

@@ -184,7 +184,23 @@ class NBody(System):
         (..., 3), the frame's axes as rows (..., 3, 3) — x from primary 1 to primary 2, z along their
         orbital angular momentum — and the angular velocity vector ``(r_12 x v_12) / |r_12|²`` (..., 3),
         which is the mean motion n ẑ when the primaries are on a circular orbit.
+
+        On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.synodic_frame_rows`;
+        :meth:`synodic_frame_reference` is its numpy reference, tests/test_fast.py): the Earth-Moon
+        tasks read the frame in several hooks of every step, and ~25 numpy calls on (B, 3) arrays each
+        time dominated the vector step.
         """
+        if not (fast_path.ENABLED and fast_path.numba is not None):
+            return self.synodic_frame_reference(state)
+        state = np.asarray(state, dtype=np.float64)
+        lead = state.shape[:-1]
+        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
+        out = gravitation_fast.synodic_frame_rows(rows, float(self.masses[0]), float(self.masses[1]), self.n_bodies,
+                                                  np.empty((rows.shape[0], 18))).reshape(lead + (18,))
+        return out[..., 0:3], out[..., 3:6], out[..., 6:15].reshape(lead + (3, 3)), out[..., 15:18]
+
+    def synodic_frame_reference(self, state: np.ndarray):
+        """:meth:`synodic_frame` in numpy."""
         r, v = self.positions(state), self.velocities(state)
         m1, m2 = self.masses[0], self.masses[1]
         origin = (m1 * r[..., 0, :] + m2 * r[..., 1, :]) / (m1 + m2)

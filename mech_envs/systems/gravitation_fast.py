@@ -368,3 +368,29 @@ def conic_rows(rel_r, rel_v, gm, dt, out):
             closest = min(q, rn)
         out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = rn, -gm / (2.0 * energy), ex, ey, ez, e, closest
     return out
+
+
+@njit
+def synodic_frame_rows(s, m1, m2, n_bodies, out):
+    """Per row of the N-body states ``s`` (B, 6N): ``out`` (B, 18) = the barycentre of bodies 1 and 2,
+    its velocity, the synodic axes as rows (x, y, z) and the frame's angular velocity; the formulas of
+    ``NBody.synodic_frame_reference`` in its order of operations (tests/test_fast.py)."""
+    v0 = 3 * n_bodies
+    m = m1 + m2
+    for i in range(s.shape[0]):
+        for c in range(3):
+            out[i, c] = (m1 * s[i, c] + m2 * s[i, 3 + c]) / m
+            out[i, 3 + c] = (m1 * s[i, v0 + c] + m2 * s[i, v0 + 3 + c]) / m
+        dx, dy, dz = s[i, 3] - s[i, 0], s[i, 4] - s[i, 1], s[i, 5] - s[i, 2]
+        ux, uy, uz = s[i, v0 + 3] - s[i, v0], s[i, v0 + 4] - s[i, v0 + 1], s[i, v0 + 5] - s[i, v0 + 2]
+        hx, hy, hz = dy * uz - dz * uy, dz * ux - dx * uz, dx * uy - dy * ux  # h = d x dv
+        dn = math.sqrt((dx * dx + dy * dy) + dz * dz)
+        hn = math.sqrt((hx * hx + hy * hy) + hz * hz)
+        xx, xy, xz = dx / dn, dy / dn, dz / dn
+        zx, zy, zz = hx / hn, hy / hn, hz / hn
+        d2 = (dx * dx + dy * dy) + dz * dz
+        out[i, 6], out[i, 7], out[i, 8] = xx, xy, xz
+        out[i, 9], out[i, 10], out[i, 11] = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx  # z x x
+        out[i, 12], out[i, 13], out[i, 14] = zx, zy, zz
+        out[i, 15], out[i, 16], out[i, 17] = hx / d2, hy / d2, hz / d2
+    return out
