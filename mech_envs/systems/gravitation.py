@@ -141,11 +141,20 @@ class NBody(System):
         return 0.5 * arrays.sum_last(self.masses * arrays.dot(v, v))
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
-        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``."""
-        dist = self.separations(state)
-        pair = np.triu(np.outer(self.masses, self.masses), 1)
-        safe = dist + (pair == 0)  # pairs that do not interact (i >= j or a massless body) are skipped
-        return -self.gravitational_constant * np.sum(pair / safe, axis=(-2, -1))
+        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, summed over the pairs in order (i, j ascending).
+
+        Pair by pair on (..., 3) arrays rather than on the (..., N, N) separations: for the three-body
+        tasks that was ~1.5 ms of every vector step at N = 4096; pairs with a massless body do not
+        interact and are skipped.
+        """
+        r = self.positions(state)
+        total = np.zeros(state.shape[:-1])
+        for i in range(self.n_bodies):
+            for j in range(i + 1, self.n_bodies):
+                product = self.masses[i] * self.masses[j]
+                if product != 0:
+                    total = total + product / _norm(r[..., j, :] - r[..., i, :])
+        return -self.gravitational_constant * total
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         return self.kinetic_energy(state) + self.potential_energy(state)
