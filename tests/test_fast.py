@@ -182,3 +182,20 @@ def test_synodic_frame_kernel_matches_reference(masses):
         for fast_part, reference_part in zip(system.synodic_frame(s), system.synodic_frame_reference(s)):
             assert fast_part.shape == reference_part.shape
             np.testing.assert_allclose(fast_part, reference_part, rtol=1e-12, atol=1e-12)
+
+
+def test_conic_about_a_body_matches_reference(monkeypatch):
+    """NBody.conic_about reads the relative state inside the kernel; against the numpy path."""
+    from mech_envs.systems.gravitation import NBody
+
+    system = NBody((1 - 0.01215, 0.01215, 0.0))
+    states = random_gravitation_states(system, np.random.default_rng(7), 300)
+    for s in (states, states[5]):
+        for primary in (0, 1):
+            fast_out = system.conic_about(s, 2, primary, 0.02)
+            with monkeypatch.context() as m:
+                m.setattr(fast, "ENABLED", False)
+                reference = system.conic_about(s, 2, primary, 0.02)
+            for key in reference:
+                assert np.shape(fast_out[key]) == np.shape(reference[key])
+                np.testing.assert_allclose(fast_out[key], reference[key], rtol=1e-12, atol=1e-12, err_msg=key)

@@ -34,6 +34,13 @@ def _unit(x: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(n > 0, x / np.where(n > 0, n, 1.0), fallback)
 
 
+def _contiguous(x: np.ndarray) -> np.ndarray:
+    """A C-contiguous copy of a (..., 3) slice of the state, for arithmetic on it: numpy runs an
+    elementwise operation on a (4096, 3) slice of a (4096, 6) array as 4096 inner loops of 3
+    (measured 45 µs for ``r * r``), on a contiguous array as one loop (a few µs); the bits are the same."""
+    return np.ascontiguousarray(x)
+
+
 class _ThrustTask(MechEnv):
     """Shared: thrust of magnitude ``max_thrust · min(|action|, 1)``, Δv bookkeeping, a render trail."""
 
@@ -208,7 +215,7 @@ class KeplerTransferEnv(_ThrustTask):
     @staticmethod
     def local_frame(state: np.ndarray):
         """Unit vectors radial (in the ecliptic), along-track (ẑ x radial), normal (ẑ), (..., 3) each."""
-        r = state[..., :3]
+        r = _contiguous(state[..., :3])
         z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), r.shape)
         radial = _unit(r * np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
         return radial, cross(z, radial), z
@@ -221,7 +228,8 @@ class KeplerTransferEnv(_ThrustTask):
     def distance_to_target(self, state: np.ndarray, osculating=None):
         """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
         c = self.conic(state) if osculating is None else osculating
-        inverse_a = 2.0 / c["r"] - arrays.dot(state[..., 3:], state[..., 3:]) / self.system.gamma
+        v = _contiguous(state[..., 3:])
+        inverse_a = 2.0 / c["r"] - arrays.dot(v, v) / self.system.gamma
         return np.abs(self.target_orbit[0] * inverse_a - 1.0), np.abs(c["e"] - self.target_orbit[1])
 
     def potential(self, state: np.ndarray, osculating=None) -> np.ndarray:
@@ -247,7 +255,7 @@ class KeplerTransferEnv(_ThrustTask):
 
     def observe(self, state):
         radial, along, normal = self.local_frame(state)
-        r, v = state[..., :3], state[..., 3:]
+        r, v = _contiguous(state[..., :3]), _contiguous(state[..., 3:])
         a_star, e_star = self.target_orbit
         c = self.conic(state)
         inverse_a = 2.0 / c["r"] - arrays.dot(v, v) / self.system.gamma
@@ -282,7 +290,7 @@ class KeplerTransferEnv(_ThrustTask):
         return memory["is_success"] | memory["fell_into_sun"] | memory["escaped"]
 
     def numerically_bad(self, state):
-        finite = np.all(np.isfinite(state), axis=-1)
+        finite = arrays.all_finite(state)
         state = np.where(finite[..., None], state, 1.0)
         closest = self.conic(state)["closest"]
         return ~finite | step_too_coarse(np.maximum(closest, self.sun_radius), self.system.gamma, self.dt / self.substeps)
@@ -331,13 +339,9 @@ class _EarthMoonTask(_ThrustTask):
         axes = self.system.synodic_frame(state)[2]
         return self.max_thrust * np.einsum("...ji,...j->...i", axes, self.scaled_action(action))
 
-    def relative_to_primary(self, state, primary: int):
-        r, v = self.system.positions(state), self.system.velocities(state)
-        return r[..., 2, :] - r[..., primary, :], v[..., 2, :] - v[..., primary, :]
-
     def closest_approaches(self, state):
         """The craft's closest expected approach to the Earth and to the Moon before the next step."""
-        return [conic(*self.relative_to_primary(state, k), self.system.gm[k], self.dt)["closest"] for k in (0, 1)]
+        return [self.system.conic_about(state, 2, k, self.dt)["closest"] for k in (0, 1)]
 
     def collided(self, state):
         """Inside a primary now, or on a two-body conic that plunges into it before the next step."""
@@ -347,7 +351,7 @@ class _EarthMoonTask(_ThrustTask):
     def numerically_bad(self, state):
         """Non-finite, or an RK4 step too coarse for the closest approach to a primary above its
         surface now or within the next step (:func:`step_too_coarse`, a one-radian limit)."""
-        finite = np.all(np.isfinite(state), axis=-1)
+        finite = arrays.all_finite(state)
         with np.errstate(invalid="ignore", divide="ignore"):  # non-finite rows are flagged anyway
             closest = self.closest_approaches(state)
             h = self.dt / self.substeps

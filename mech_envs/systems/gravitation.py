@@ -254,6 +254,18 @@ class NBody(System):
         potential = self.gm[0] / _norm(r[..., 2, :] - r[..., 0, :]) + self.gm[1] / _norm(r[..., 2, :] - r[..., 1, :])
         return 2.0 * potential + 2.0 * arrays.dot(omega, cross(rho, vel)) - arrays.dot(vel, vel)
 
+    def conic_about(self, state: np.ndarray, body: int, primary: int, dt: float) -> dict[str, np.ndarray]:
+        """:func:`conic` of ``body`` relative to ``primary`` about the latter's mass (``G m_primary``)."""
+        body, primary = body % self.n_bodies, primary % self.n_bodies
+        gm = self.gm[primary]
+        if not (fast_path.ENABLED and fast_path.numba is not None):
+            r, v = self.positions(state), self.velocities(state)
+            return conic_reference(r[..., body, :] - r[..., primary, :], v[..., body, :] - v[..., primary, :], gm, dt)
+        state = np.asarray(state, dtype=np.float64)
+        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
+        out = gravitation_fast.conic_between_rows(rows, body, primary, self.n_bodies, float(gm), float(dt), np.empty((7, rows.shape[0])))
+        return _conic_dict(out, state.shape[:-1])
+
     def circular_primaries(self, separation: float = 1.0, phase=0.0) -> np.ndarray:
         """Positions and velocities (..., 2, 3), (..., 2, 3) of primaries 1 and 2 on their circular
         orbit in the xy plane (barycentre at rest at the origin), the line 1 -> 2 at angle ``phase``."""
@@ -352,8 +364,10 @@ class TwoBody(System):
         return eccentricity_vector(state[..., :3], state[..., 3:], self.gamma)
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        # the eccentricity vector through conic (compiled on the fast path, the same bits): every
+        # step of every env reports it; dt only sets the unused look-ahead
         return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state),
-                "eccentricity_vector": self.eccentricity_vector(state)}
+                "eccentricity_vector": conic(state[..., :3], state[..., 3:], self.gamma, 1.0)["e_vec"]}
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
@@ -509,7 +523,10 @@ def conic(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.n
     if not (fast_path.ENABLED and fast_path.numba is not None):
         return conic_reference(rel_r, rel_v, gm, dt)
     rel_r, rel_v, lead = fast_path.as_rows(rel_r, rel_v, 3)
-    out = gravitation_fast.conic_rows(rel_r, rel_v, float(gm), float(dt), np.empty((7, rel_r.shape[0])))
+    return _conic_dict(gravitation_fast.conic_rows(rel_r, rel_v, float(gm), float(dt), np.empty((7, rel_r.shape[0]))), lead)
+
+
+def _conic_dict(out: np.ndarray, lead: tuple) -> dict[str, np.ndarray]:
     out = out.reshape((7,) + lead)
     return {"r": out[0], "a": out[1], "e_vec": np.stack([out[2], out[3], out[4]], axis=-1), "e": out[5], "closest": out[6]}
 

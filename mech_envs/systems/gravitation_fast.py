@@ -345,28 +345,44 @@ def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: 
 
 
 # ----- the two-body conic through a relative state (the tasks' hot geometry) -------------------
+@_inline
+def _conic(x, y, z, vx, vy, vz, gm, dt):
+    """|r|, a, e_x, e_y, e_z, e and the closest approach within ``dt`` of one relative state: the
+    formulas of ``gravitation.semi_major_axis``, ``eccentricity_vector``, ``periapsis_distance`` and
+    ``closest_approach`` (the numpy reference, tests/test_fast.py) in their order of operations."""
+    rn = math.sqrt((x * x + y * y) + z * z)
+    energy = 0.5 * ((vx * vx + vy * vy) + vz * vz) - gm / rn
+    hx, hy, hz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx  # h = r x v
+    ex = (vy * hz - vz * hy) / gm - x / rn  # e = v x h / gm - r / |r|
+    ey = (vz * hx - vx * hz) / gm - y / rn
+    ez = (vx * hy - vy * hx) / gm - z / rn
+    e = math.sqrt((ex * ex + ey * ey) + ez * ez)
+    q = ((hx * hx + hy * hy) + hz * hz) / gm / (1.0 + e)
+    radial_speed = ((x * vx + y * vy) + z * vz) / rn
+    closest = rn
+    if radial_speed < 0 and rn - q < -2.0 * radial_speed * dt:
+        closest = min(q, rn)
+    return rn, -gm / (2.0 * energy), ex, ey, ez, e, closest
+
+
 @njit
 def conic_rows(rel_r, rel_v, gm, dt, out):
-    """Per row of ``rel_r``, ``rel_v`` (B, 3) about a mass ``gm``: ``out`` (7, B) = |r|, a, e_x, e_y,
-    e_z, e, closest approach within ``dt``.  The formulas of ``gravitation.semi_major_axis``,
-    ``eccentricity_vector``, ``periapsis_distance`` and ``closest_approach`` (the numpy reference,
-    tests/test_fast.py), in their order of operations, one pass instead of ~60 numpy calls."""
+    """:func:`_conic` of every row of ``rel_r``, ``rel_v`` (B, 3) about a mass ``gm`` into ``out`` (7, B)."""
     for i in range(rel_r.shape[0]):
-        x, y, z = rel_r[i, 0], rel_r[i, 1], rel_r[i, 2]
-        vx, vy, vz = rel_v[i, 0], rel_v[i, 1], rel_v[i, 2]
-        rn = math.sqrt((x * x + y * y) + z * z)
-        energy = 0.5 * ((vx * vx + vy * vy) + vz * vz) - gm / rn
-        hx, hy, hz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx  # h = r x v
-        ex = (vy * hz - vz * hy) / gm - x / rn  # e = v x h / gm - r / |r|
-        ey = (vz * hx - vx * hz) / gm - y / rn
-        ez = (vx * hy - vy * hx) / gm - z / rn
-        e = math.sqrt((ex * ex + ey * ey) + ez * ez)
-        q = ((hx * hx + hy * hy) + hz * hz) / gm / (1.0 + e)
-        radial_speed = ((x * vx + y * vy) + z * vz) / rn
-        closest = rn
-        if radial_speed < 0 and rn - q < -2.0 * radial_speed * dt:
-            closest = min(q, rn)
-        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = rn, -gm / (2.0 * energy), ex, ey, ez, e, closest
+        c = _conic(rel_r[i, 0], rel_r[i, 1], rel_r[i, 2], rel_v[i, 0], rel_v[i, 1], rel_v[i, 2], gm, dt)
+        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = c
+    return out
+
+
+@njit
+def conic_between_rows(s, body, primary, n_bodies, gm, dt, out):
+    """:func:`_conic` of ``body`` relative to ``primary`` in every N-body state of ``s`` (B, 6N) into
+    ``out`` (7, B): the relative state is read from ``s`` here, not built by numpy on strided slices."""
+    b, p, v = 3 * body, 3 * primary, 3 * n_bodies
+    for i in range(s.shape[0]):
+        c = _conic(s[i, b] - s[i, p], s[i, b + 1] - s[i, p + 1], s[i, b + 2] - s[i, p + 2],
+                   s[i, v + b] - s[i, v + p], s[i, v + b + 1] - s[i, v + p + 1], s[i, v + b + 2] - s[i, v + p + 2], gm, dt)
+        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = c
     return out
 
 
