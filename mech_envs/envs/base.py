@@ -43,6 +43,8 @@ class MechEnv(gym.Env):
         self._memory: dict[str, np.ndarray] = {}
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
+        self._derived_key: tuple | None = None
+        self._derived: dict[str, np.ndarray] = {}
 
     # ----- task hooks ---------------------------------------------------------------------
     @property
@@ -118,6 +120,23 @@ class MechEnv(gym.Env):
     def render_frame(self, state: np.ndarray) -> np.ndarray:
         """An ``(H, W, 3) uint8`` picture of a state."""
         raise NotImplementedError
+
+    def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
+        """``compute(state)``, computed once per state: for a quantity that several hooks of one
+        transition need (``reward``, ``is_terminal``, ``task_info`` and ``observe`` all see the new
+        state; ``control`` sees it again next step).  It must be a function of the state alone, not of
+        episode parameters, and callers must not change the array in place (copy what leaves the env).
+
+        Keyed on the state's bytes, not on the array object: a vector env resets rows of its state
+        array in place between hooks.  Only the latest state's values are kept.
+        """
+        key = (state.shape, state.tobytes())
+        if key != self._derived_key:
+            self._derived_key, self._derived = key, {}
+        value = self._derived.get(name)
+        if value is None:
+            value = self._derived[name] = compute(state)
+        return value
 
     # ----- the Gymnasium API ----------------------------------------------------------------
     @property
@@ -206,13 +225,13 @@ class MechEnv(gym.Env):
         if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
             raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
         a = a.reshape(self.action_space.shape)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():  # the array methods: a third of np.all's and np.clip's call overhead
             raise ValueError(f"action must be finite, got {a}")
-        return np.clip(a, -1.0, 1.0)
+        return a.clip(-1.0, 1.0)
 
     def _observation(self, state: np.ndarray) -> np.ndarray:
         space = self.observation_space
-        return np.clip(self.observe(state), space.low, space.high).astype(np.float32)
+        return self.observe(state).clip(space.low, space.high).astype(np.float32)
 
     def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
         """:meth:`batched_info` of the one state, scalars as Python floats and bools."""
