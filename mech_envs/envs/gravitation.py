@@ -64,23 +64,26 @@ class _ThrustTask(MechEnv):
 
     def step(self, action):
         out = super().step(action)
-        self._trail.append(self.trail_point(self._state))  # for the picture only
+        # the states themselves, mapped to picture points only when a frame is drawn: the synodic
+        # mapping of every step cost the Earth-Moon tasks ~25 µs a step, rendered or not
+        self._trail.append(self._state)
         return out
 
     def reset(self, *, seed=None, options=None):
         self._trail = deque(maxlen=self.trail_length)
         out = super().reset(seed=seed, options=options)
-        self._trail.append(self.trail_point(self._state))
+        self._trail.append(self._state)
         return out
 
     def trail_point(self, state: np.ndarray) -> np.ndarray:
+        """The picture's point(s) (..., 3) of state(s) (..., n)."""
         raise NotImplementedError
 
     def trail(self) -> np.ndarray:
         """The recent trail points (k, 3) of this env's episode; empty where the frame is drawn from a
         state alone (a vector env renders sub-env states without stepping this env)."""
-        points = getattr(self, "_trail", ())
-        return np.array(points) if len(points) else np.zeros((0, 3))
+        states = getattr(self, "_trail", ())
+        return self.trail_point(np.array(states)) if len(states) else np.zeros((0, 3))
 
 
 class KeplerTransferEnv(_ThrustTask):
@@ -300,7 +303,7 @@ class KeplerTransferEnv(_ThrustTask):
                 "is_success": memory["is_success"], "fell_into_sun": memory["fell_into_sun"], "escaped": memory["escaped"]}
 
     def trail_point(self, state):
-        return state[:3].copy()
+        return state[..., :3].copy()
 
     def render_frame(self, state):
         el = elements_from_state(state, self.system.gamma)
@@ -361,7 +364,7 @@ class _EarthMoonTask(_ThrustTask):
         return ~finite | coarse
 
     def trail_point(self, state):
-        return self.system.to_synodic(state)[:3]
+        return self.system.to_synodic(state)[..., :3]
 
 
 class ThreeBodyStationKeepingEnv(_EarthMoonTask):
