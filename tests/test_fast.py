@@ -149,3 +149,109 @@ def test_lagrangian_family_kernels_are_keyed_on_the_physics():
     assert cell(lff._rk4_wedge) == [lff._stamp(sliding_wedge.rates)]
     assert cell(lff._rk4_pendulum) == [lff._stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)]
     assert lff._stamp(sliding_wedge.rates) != lff._stamp(spherical_pendulum.acceleration)
+
+
+# ----- gravitation: TwoBody and NBody (mech_envs.systems.gravitation_fast) -----------------------
+def _gravitation_systems():
+    from mech_envs.systems.gravitation import NBody, TwoBody
+
+    return {
+        "two-body (Sun, AU/yr)": TwoBody(),
+        "restricted three-body (Earth-Moon, massless craft)": NBody((1 - 0.01215, 0.01215, 0.0)),
+        "three massive bodies": NBody((1.0, 0.5, 0.25), 2.0),
+        "two bodies as NBody (the any-N kernel)": NBody((1.0, 1e-3)),
+        "four bodies (the any-N kernel)": NBody((1.0, 0.3, 0.2, 0.0)),
+    }
+
+
+def random_gravitation_states(system, rng, count):
+    """Bodies spread over ~unit distances (none closer than ~0.3) with O(1) velocities."""
+    n = system.state_dim // 6
+    if n == 1:  # TwoBody: ~1 AU, ~2π AU/yr
+        return np.concatenate([rng.uniform(0.5, 1.5, (count, 1)) * rotations.random(rng, count)[:, 1:], rng.normal(0, 6.0, (count, 3))], axis=-1)
+    grid = np.arange(n)[:, None] * np.array([1.0, 0.3, 0.0])  # distinct places, then jittered
+    positions = grid + rng.uniform(-0.1, 0.1, (count, n, 3))
+    return np.concatenate([positions.reshape(count, -1), rng.normal(0, 0.5, (count, 3 * n))], axis=-1)
+
+
+@pytest.mark.parametrize("name", list(_gravitation_systems()))
+def test_gravitation_kernels_match_reference(name):
+    system = _gravitation_systems()[name]
+    rng = np.random.default_rng(4)
+    states = random_gravitation_states(system, rng, 203)  # not a multiple of the kernel's block sizes
+    controls = rng.normal(0.0, 0.1, (203, 3))
+    assert system.fast_integrator() is not None
+    scale = float(np.abs(states).max())
+    for substeps in (1, 10):
+        np.testing.assert_allclose(system.integrate(states, controls, 0.01, substeps), system.integrate_reference(states, controls, 0.01, substeps),
+                                   rtol=1e-12, atol=1e-12 * scale)
+    # one state, and one control broadcast over a batch, through the same kernel
+    np.testing.assert_allclose(system.integrate(states[3], controls[3], 0.01, 10), system.integrate_reference(states[3], controls[3], 0.01, 10),
+                               rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(system.integrate(states[:5], controls[0], 0.01, 10), system.integrate_reference(states[:5], controls[0], 0.01, 10),
+                               rtol=1e-12, atol=1e-12 * scale)
+    assert system.integrate(states[3], controls[3], 0.01, 10).shape == states[3].shape
+    before = states.copy()
+    system.integrate(states, controls, 0.01, 10)
+    np.testing.assert_array_equal(states, before)  # the kernels work on private copies
+
+
+def test_gravitation_kernels_give_inf_not_an_exception_at_a_collision():
+    """numpy's error model (gravitation_fast.njit): a collision gives non-finite numbers, as the
+    reference does, which the tasks' numerically_bad then catch."""
+    from mech_envs.systems.gravitation import NBody, TwoBody
+
+    with np.errstate(all="ignore"):
+        assert not np.all(np.isfinite(TwoBody().integrate(np.zeros(6), np.zeros(3), 0.01, 1)))
+        assert not np.all(np.isfinite(NBody((1.0, 1.0, 0.0)).integrate(np.zeros(18), np.zeros(3), 0.01, 1)))
+
+
+def test_conic_kernel_matches_reference():
+    """gravitation.conic (compiled) against conic_reference (the numpy functions), on bound, unbound,
+    plunging and radial conics, batched and for one state."""
+    from mech_envs.systems.gravitation import conic, conic_reference
+
+    rng = np.random.default_rng(5)
+    r = rng.normal(0.0, 1.0, (500, 3))
+    v = rng.normal(0.0, 1.0, (500, 3)) * rng.uniform(0.1, 10.0, (500, 1))
+    v[:50] = -r[:50] * rng.uniform(0.1, 5.0, (50, 1))  # radial plunges: the look-ahead branch
+    for gm, dt in ((4 * np.pi**2, 0.01), (0.01215, 0.05)):
+        fast_out, reference = conic(r, v, gm, dt), conic_reference(r, v, gm, dt)
+        assert set(fast_out) == set(reference)
+        for key in reference:
+            np.testing.assert_allclose(fast_out[key], reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
+            assert np.shape(fast_out[key]) == np.shape(reference[key])
+        assert np.any(reference["closest"] < reference["r"])  # the look-ahead was exercised
+        one, one_reference = conic(r[7], v[7], gm, dt), conic_reference(r[7], v[7], gm, dt)
+        for key in reference:
+            np.testing.assert_allclose(one[key], one_reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
+            assert np.shape(one[key]) == np.shape(one_reference[key])
+
+
+@pytest.mark.parametrize("masses", [(1 - 0.01215, 0.01215, 0.0), (1.0, 0.5, 0.2, 0.1)])
+def test_synodic_frame_kernel_matches_reference(masses):
+    from mech_envs.systems.gravitation import NBody
+
+    system = NBody(masses)
+    states = random_gravitation_states(system, np.random.default_rng(6), 300)
+    for s in (states, states[4], states[:6].reshape(2, 3, -1)):
+        for fast_part, reference_part in zip(system.synodic_frame(s), system.synodic_frame_reference(s)):
+            assert fast_part.shape == reference_part.shape
+            np.testing.assert_allclose(fast_part, reference_part, rtol=1e-12, atol=1e-12)
+
+
+def test_conic_about_a_body_matches_reference(monkeypatch):
+    """NBody.conic_about reads the relative state inside the kernel; against the numpy path."""
+    from mech_envs.systems.gravitation import NBody
+
+    system = NBody((1 - 0.01215, 0.01215, 0.0))
+    states = random_gravitation_states(system, np.random.default_rng(7), 300)
+    for s in (states, states[5]):
+        for primary in (0, 1):
+            fast_out = system.conic_about(s, 2, primary, 0.02)
+            with monkeypatch.context() as m:
+                m.setattr(fast, "ENABLED", False)
+                reference = system.conic_about(s, 2, primary, 0.02)
+            for key in reference:
+                assert np.shape(fast_out[key]) == np.shape(reference[key])
+                np.testing.assert_allclose(fast_out[key], reference[key], rtol=1e-12, atol=1e-12, err_msg=key)

@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from mech_envs import validation
+from mech_envs import fast as fast_path
+from mech_envs import arrays, validation
 from mech_envs.rotations import cross
+from mech_envs.systems import gravitation_fast
 from mech_envs.systems.base import System
 
 GAMMA_SUN_AU_YR = 4.0 * np.pi**2  # G M_sun in AU³/yr²: P² = a³ for a in AU and P in years
@@ -49,7 +51,8 @@ PLANETS: dict[str, tuple[float, float]] = {
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(x * x, axis=-1))
+    """Euclidean norm over the last axis (numpy's bits, without np.sum's small-axis overhead)."""
+    return arrays.norm(x)
 
 
 class NBody(System):
@@ -111,7 +114,7 @@ class NBody(System):
         """(..., N, 3) gravitational accelerations ``-G Σ_j m_j (r_i - r_j) / |r_i - r_j|³``."""
         r = self.positions(state)
         d = r[..., None, :, :] - r[..., :, None, :]  # d[..., i, j] = r_j - r_i
-        dist2 = np.sum(d * d, axis=-1)
+        dist2 = arrays.dot(d, d)
         # the diagonal (i = j) gets 1 added before the power and is then zeroed: no 0/0
         inv3 = (dist2 + (1.0 - self._off_diagonal)) ** -1.5 * self._off_diagonal
         return np.einsum("...ij,...ijk->...ik", inv3 * self.gm, d)
@@ -123,16 +126,35 @@ class NBody(System):
         lead = state.shape[:-1]
         return np.concatenate([state[..., 3 * self.n_bodies :], acc.reshape(lead + (-1,))], axis=-1)
 
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        out = gravitation_fast.integrate_nbody(rows, controls, self.gm, float(dt), int(substeps))
+        return out.reshape(lead + (self.state_dim,))
+
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
-        return 0.5 * np.sum(self.masses * np.sum(self.velocities(state) ** 2, axis=-1), axis=-1)
+        v = self.velocities(state)
+        return 0.5 * arrays.sum_last(self.masses * arrays.dot(v, v))
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
-        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``."""
-        dist = self.separations(state)
-        pair = np.triu(np.outer(self.masses, self.masses), 1)
-        safe = dist + (pair == 0)  # pairs that do not interact (i >= j or a massless body) are skipped
-        return -self.gravitational_constant * np.sum(pair / safe, axis=(-2, -1))
+        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, summed over the pairs in order (i, j ascending).
+
+        Pair by pair on (..., 3) arrays rather than on the (..., N, N) separations: for the three-body
+        tasks that was ~1.5 ms of every vector step at N = 4096; pairs with a massless body do not
+        interact and are skipped.
+        """
+        r = self.positions(state)
+        total = np.zeros(state.shape[:-1])
+        for i in range(self.n_bodies):
+            for j in range(i + 1, self.n_bodies):
+                product = self.masses[i] * self.masses[j]
+                if product != 0:
+                    total = total + product / _norm(r[..., j, :] - r[..., i, :])
+        return -self.gravitational_constant * total
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         return self.kinetic_energy(state) + self.potential_energy(state)
@@ -171,7 +193,23 @@ class NBody(System):
         (..., 3), the frame's axes as rows (..., 3, 3) — x from primary 1 to primary 2, z along their
         orbital angular momentum — and the angular velocity vector ``(r_12 x v_12) / |r_12|²`` (..., 3),
         which is the mean motion n ẑ when the primaries are on a circular orbit.
+
+        On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.synodic_frame_rows`;
+        :meth:`synodic_frame_reference` is its numpy reference, tests/test_fast.py): the Earth-Moon
+        tasks read the frame in several hooks of every step, and ~25 numpy calls on (B, 3) arrays each
+        time dominated the vector step.
         """
+        if not (fast_path.ENABLED and fast_path.numba is not None):
+            return self.synodic_frame_reference(state)
+        state = np.asarray(state, dtype=np.float64)
+        lead = state.shape[:-1]
+        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
+        out = gravitation_fast.synodic_frame_rows(rows, float(self.masses[0]), float(self.masses[1]), self.n_bodies,
+                                                  np.empty((rows.shape[0], 18))).reshape(lead + (18,))
+        return out[..., 0:3], out[..., 3:6], out[..., 6:15].reshape(lead + (3, 3)), out[..., 15:18]
+
+    def synodic_frame_reference(self, state: np.ndarray):
+        """:meth:`synodic_frame` in numpy."""
         r, v = self.positions(state), self.velocities(state)
         m1, m2 = self.masses[0], self.masses[1]
         origin = (m1 * r[..., 0, :] + m2 * r[..., 1, :]) / (m1 + m2)
@@ -181,7 +219,7 @@ class NBody(System):
         x_axis = d / _norm(d)[..., None]
         z_axis = h / _norm(h)[..., None]
         axes = np.stack([x_axis, cross(z_axis, x_axis), z_axis], axis=-2)
-        omega = h / np.sum(d * d, axis=-1)[..., None]
+        omega = h / arrays.dot(d, d)[..., None]
         return origin, origin_velocity, axes, omega
 
     def to_synodic(self, state: np.ndarray, body: int = -1) -> np.ndarray:
@@ -214,7 +252,19 @@ class NBody(System):
         r, v = self.positions(state), self.velocities(state)
         rho, vel = r[..., 2, :] - origin, v[..., 2, :] - origin_velocity
         potential = self.gm[0] / _norm(r[..., 2, :] - r[..., 0, :]) + self.gm[1] / _norm(r[..., 2, :] - r[..., 1, :])
-        return 2.0 * potential + 2.0 * np.sum(omega * cross(rho, vel), axis=-1) - np.sum(vel * vel, axis=-1)
+        return 2.0 * potential + 2.0 * arrays.dot(omega, cross(rho, vel)) - arrays.dot(vel, vel)
+
+    def conic_about(self, state: np.ndarray, body: int, primary: int, dt: float) -> dict[str, np.ndarray]:
+        """:func:`conic` of ``body`` relative to ``primary`` about the latter's mass (``G m_primary``)."""
+        body, primary = body % self.n_bodies, primary % self.n_bodies
+        gm = self.gm[primary]
+        if not (fast_path.ENABLED and fast_path.numba is not None):
+            r, v = self.positions(state), self.velocities(state)
+            return conic_reference(r[..., body, :] - r[..., primary, :], v[..., body, :] - v[..., primary, :], gm, dt)
+        state = np.asarray(state, dtype=np.float64)
+        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
+        out = gravitation_fast.conic_between_rows(rows, body, primary, self.n_bodies, float(gm), float(dt), np.empty((7, rows.shape[0])))
+        return _conic_dict(out, state.shape[:-1])
 
     def circular_primaries(self, separation: float = 1.0, phase=0.0) -> np.ndarray:
         """Positions and velocities (..., 2, 3), (..., 2, 3) of primaries 1 and 2 on their circular
@@ -293,9 +343,17 @@ class TwoBody(System):
         rr = np.sum(r * r, axis=-1, keepdims=True)
         return np.concatenate([v, -self.gamma * r / (rr * np.sqrt(rr)) + control], axis=-1)
 
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        return gravitation_fast.integrate_two_body(rows, controls, self.gamma, float(dt), int(substeps)).reshape(lead + (6,))
+
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``ε = |v|²/2 - γ/|r|`` (per unit reduced mass)."""
-        return 0.5 * np.sum(state[..., 3:] ** 2, axis=-1) - self.gamma / _norm(state[..., :3])
+        return 0.5 * arrays.dot(state[..., 3:], state[..., 3:]) - self.gamma / _norm(state[..., :3])
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """Specific angular momentum ``h = r x v``; twice the areal velocity (Kepler's second law)."""
@@ -306,8 +364,10 @@ class TwoBody(System):
         return eccentricity_vector(state[..., :3], state[..., 3:], self.gamma)
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        # the eccentricity vector through conic (compiled on the fast path, the same bits): every
+        # step of every env reports it; dt only sets the unused look-ahead
         return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state),
-                "eccentricity_vector": self.eccentricity_vector(state)}
+                "eccentricity_vector": conic(state[..., :3], state[..., 3:], self.gamma, 1.0)["e_vec"]}
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
@@ -327,6 +387,13 @@ def eccentricity_vector(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
     return cross(v, cross(r, v)) / gamma - r / _norm(r)[..., None]
 
 
+def semi_major_axis(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
+    """``a = -γ / 2ε``, ``ε = |v|²/2 - γ/|r|`` (negative for hyperbolae, inf for a parabola), batched."""
+    energy = 0.5 * arrays.dot(v, v) - gamma / _norm(r)
+    with np.errstate(divide="ignore"):
+        return -gamma / (2.0 * energy)
+
+
 def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray]:
     """Classical elements of a relative state (..., 6), batched.
 
@@ -339,10 +406,7 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     r, v = state[..., :3], state[..., 3:]
     h = cross(r, v)
     h_norm = _norm(h)
-    rn = _norm(r)
-    energy = 0.5 * np.sum(v * v, axis=-1) - gamma / rn
-    with np.errstate(divide="ignore"):
-        a = -gamma / (2.0 * energy)
+    a = semi_major_axis(r, v, gamma)
     e_vec = eccentricity_vector(r, v, gamma)
     e = _norm(e_vec)
     radial = h_norm == 0  # a radial (degenerate) orbit: take the plane normal as z
@@ -356,9 +420,9 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     circular = e <= 1e-12
     p_hat = np.where(circular[..., None], node_hat, e_vec / np.where(circular, 1.0, e)[..., None])  # toward periapsis
     node_normal = cross(h_hat, node_hat)
-    periapsis_argument = np.where(circular, 0.0, np.arctan2(np.sum(p_hat * node_normal, axis=-1), np.sum(p_hat * node_hat, axis=-1)))
+    periapsis_argument = np.where(circular, 0.0, np.arctan2(arrays.dot(p_hat, node_normal), arrays.dot(p_hat, node_hat)))
     q_hat = cross(h_hat, p_hat)
-    true_anomaly = np.arctan2(np.sum(r * q_hat, axis=-1), np.sum(r * p_hat, axis=-1))
+    true_anomaly = np.arctan2(arrays.dot(r, q_hat), arrays.dot(r, p_hat))
     return {"a": a, "e": e, "inclination": inclination, "ascending_node": ascending_node,
             "periapsis_argument": periapsis_argument, "true_anomaly": true_anomaly}
 
@@ -426,7 +490,7 @@ def periapsis_distance(rel_r: np.ndarray, rel_v: np.ndarray, gm) -> np.ndarray:
     """Periapsis ``q = p / (1 + e)`` of the two-body conic about a mass ``gm`` through the relative
     position and velocity (..., 3): ``p = |r x v|² / gm``, e from the eccentricity vector."""
     h = cross(rel_r, rel_v)
-    return np.sum(h * h, axis=-1) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
+    return arrays.dot(h, h) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
 
 
 def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.ndarray:
@@ -439,7 +503,36 @@ def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.
     otherwise the current distance.
     """
     r = _norm(rel_r)
-    radial_speed = np.sum(rel_r * rel_v, axis=-1) / r
+    radial_speed = arrays.dot(rel_r, rel_v) / r
     q = periapsis_distance(rel_r, rel_v, gm)
     imminent = (radial_speed < 0) & (r - q < -2.0 * radial_speed * dt)
     return np.where(imminent, np.minimum(q, r), r)
+
+
+def conic(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
+    """The two-body conic about a mass ``gm`` through relative position(s) and velocity(ies) (..., 3),
+    what the tasks read from it: ``r`` = |rel_r|, ``a`` (:func:`semi_major_axis`), ``e_vec``
+    (:func:`eccentricity_vector`, (..., 3)), ``e`` = |e_vec| and ``closest`` (:func:`closest_approach`
+    within ``dt``).
+
+    On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.conic_rows`), the
+    numpy functions named above being its reference (:func:`conic_reference`; tests/test_fast.py
+    holds the two to 1e-12): the tasks evaluate these on every step of every env, where ~60 numpy
+    calls on (B, 3) arrays dominated the vector step.
+    """
+    if not (fast_path.ENABLED and fast_path.numba is not None):
+        return conic_reference(rel_r, rel_v, gm, dt)
+    rel_r, rel_v, lead = fast_path.as_rows(rel_r, rel_v, 3)
+    return _conic_dict(gravitation_fast.conic_rows(rel_r, rel_v, float(gm), float(dt), np.empty((7, rel_r.shape[0]))), lead)
+
+
+def _conic_dict(out: np.ndarray, lead: tuple) -> dict[str, np.ndarray]:
+    out = out.reshape((7,) + lead)
+    return {"r": out[0], "a": out[1], "e_vec": np.stack([out[2], out[3], out[4]], axis=-1), "e": out[5], "closest": out[6]}
+
+
+def conic_reference(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
+    """:func:`conic` from the numpy functions."""
+    e_vec = eccentricity_vector(rel_r, rel_v, gm)
+    return {"r": _norm(rel_r), "a": semi_major_axis(rel_r, rel_v, gm), "e_vec": e_vec, "e": _norm(e_vec),
+            "closest": closest_approach(rel_r, rel_v, gm, dt)}
