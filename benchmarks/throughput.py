@@ -205,7 +205,7 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
 
     def afresh(part):  # each call as on a new state: forget MechEnv.derived's per-state values first
         def run():
-            task._derived_key = None
+            task._derived = []
             return part()
         return run
 

@@ -89,6 +89,7 @@ class BatchedEpisodes:
             raise ValueError(f'options["state"] must hold {rows.size} states, got {len(states)}')
         new = np.empty((rows.size, task.system.state_dim))
         parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
+        sampled = []  # (j, row) of the rows whose state is drawn rather than given
         for j, row in enumerate(rows.tolist()):
             seed = None if seeds is None else seeds[j]
             if seed is not None or self.rngs[row] is None:
@@ -100,7 +101,12 @@ class BatchedEpisodes:
                 drawn = task.sample_episode(self.rngs[row])
             for name, value in drawn.items():
                 parameters[name][j] = value
-            new[j] = task.sample_state(self.rngs[row]) if given is None else task.system.validate_state(given)
+            if given is None:
+                sampled.append((j, row))
+            else:
+                new[j] = task.system.validate_state(given)
+        if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
+            new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
         memory, invariants = {**parameters, **task.initial_memory(new)}, task.system.invariants(new)
         if not self.started:
             if not np.array_equal(rows, self._all):

@@ -43,8 +43,7 @@ class MechEnv(gym.Env):
         self._memory: dict[str, np.ndarray] = {}
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
-        self._derived_key: tuple | None = None
-        self._derived: dict[str, np.ndarray] = {}
+        self._derived: list[tuple[tuple, dict[str, np.ndarray]]] = []  # MechEnv.derived's memo
 
     # ----- task hooks ---------------------------------------------------------------------
     @property
@@ -55,6 +54,13 @@ class MechEnv(gym.Env):
     def sample_state(self, rng: np.random.Generator) -> np.ndarray:
         """The initial state distribution (one state, float64)."""
         raise NotImplementedError
+
+    def sample_states(self, rngs) -> np.ndarray:
+        """Initial states of several episodes, one generator each, ``(len(rngs), n)``: :meth:`sample_state`
+        of each by default.  A task whose initial state costs more to build than to draw overrides
+        both: this draws row by row and builds the batch at once, and ``sample_state(rng)`` is
+        ``sample_states([rng])[0]`` (a vector env resets up to hundreds of rows a step)."""
+        return np.stack([self.sample_state(rng) for rng in rngs])
 
     #: names of the task attributes drawn anew each episode (e.g. ``("target",)``); see
     #: :meth:`sample_episode`.  They travel in the episode's memory, one value per row, and
@@ -124,18 +130,24 @@ class MechEnv(gym.Env):
     def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
         """``compute(state)``, computed once per state: for a quantity that several hooks of one
         transition need (``reward``, ``is_terminal``, ``task_info`` and ``observe`` all see the new
-        state; ``control`` sees it again next step).  It must be a function of the state alone, not of
-        episode parameters, and callers must not change the array in place (copy what leaves the env).
+        state; ``reward`` and ``control`` see the previous one too).  It must be a function of the
+        state alone, not of episode parameters, and callers must not change the array in place (copy
+        what leaves the env).
 
         Keyed on the state's bytes, not on the array object: a vector env resets rows of its state
-        array in place between hooks.  Only the latest state's values are kept.
+        array in place between hooks.  The two latest states are kept — a transition's previous and
+        new state — and compared byte for byte (a memcmp; hashing 200 kB would cost more).
         """
         key = (state.shape, state.tobytes())
-        if key != self._derived_key:
-            self._derived_key, self._derived = key, {}
-        value = self._derived.get(name)
+        for entry_key, values in self._derived:
+            if entry_key == key:
+                break
+        else:
+            values = {}
+            self._derived = [self._derived[-1], (key, values)] if self._derived else [(key, values)]
+        value = values.get(name)
         if value is None:
-            value = self._derived[name] = compute(state)
+            value = values[name] = compute(state)
         return value
 
     # ----- the Gymnasium API ----------------------------------------------------------------

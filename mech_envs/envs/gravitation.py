@@ -224,9 +224,9 @@ class KeplerTransferEnv(_ThrustTask):
         return radial, cross(z, radial), z
 
     def conic(self, state: np.ndarray) -> dict[str, np.ndarray]:
-        """The osculating conic of state(s) (:func:`~mech_envs.systems.gravitation.conic`): the hooks
-        below take it as an argument so that each step evaluates it once per state."""
-        return conic(state[..., :3], state[..., 3:], self.system.gamma, self.dt)
+        """The osculating conic of state(s) (:func:`~mech_envs.systems.gravitation.conic`), once per
+        state (:meth:`MechEnv.derived`): observe, reward (of both states), outcome and numerically_bad read it."""
+        return self.derived("conic", state, lambda s: conic(s[..., :3], s[..., 3:], self.system.gamma, self.dt))
 
     def distance_to_target(self, state: np.ndarray, osculating=None):
         """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
@@ -333,10 +333,11 @@ class _EarthMoonTask(_ThrustTask):
         self.l1 = np.array([collinear_lagrange_points(self.mu)[0], 0.0, 0.0])
         self.moon = np.array([1.0 - self.mu, 0.0, 0.0])  # in the co-rotating frame
 
-    def primaries_state(self, phase: float) -> np.ndarray:
-        """A state with the primaries on their circular orbit at ``phase`` and the craft at the origin."""
+    def primaries_state(self, phase) -> np.ndarray:
+        """State(s) with the primaries on their circular orbit at ``phase`` (..., batched) and the craft at the origin."""
         r, v = self.system.circular_primaries(1.0, phase)
-        return self.system.pack(np.concatenate([r, np.zeros((1, 3))]), np.concatenate([v, np.zeros((1, 3))]))
+        craft = np.zeros(r.shape[:-2] + (1, 3))
+        return self.system.pack(np.concatenate([r, craft], axis=-2), np.concatenate([v, craft], axis=-2))
 
     def control(self, action, state):
         axes = self.system.synodic_frame(state)[2]
@@ -459,9 +460,14 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         return self.system.to_synodic(state) - np.concatenate([self.l1, np.zeros(3)])
 
     def sample_state(self, rng):
-        x = self.primaries_state(rng.uniform(0, 2 * np.pi))
-        noise = np.concatenate([rng.uniform(-self.position_noise, self.position_noise, 3),
-                                self.mean_motion * rng.uniform(-self.velocity_noise, self.velocity_noise, 3)])
+        return self.sample_states([rng])[0]
+
+    def sample_states(self, rngs):
+        # the draws row by row (phase, position noise, velocity noise), the frame change for all at once
+        draws = np.array([[rng.uniform(0, 2 * np.pi), *rng.uniform(-self.position_noise, self.position_noise, 3),
+                           *rng.uniform(-self.velocity_noise, self.velocity_noise, 3)] for rng in rngs])
+        x = self.primaries_state(draws[:, 0])
+        noise = np.concatenate([draws[:, 1:4], self.mean_motion * draws[:, 4:7]], axis=-1)
         return self.system.from_synodic(x, np.concatenate([self.l1, np.zeros(3)]) + noise)
 
     def observe(self, state):

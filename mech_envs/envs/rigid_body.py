@@ -152,9 +152,15 @@ class IntermediateAxisEnv(_RigidBodyTask):
         super().__init__(system, spin_rate, dt=dt, substeps=substeps, max_control=self.max_torque, render_mode=render_mode)
 
     def sample_state(self, rng):
+        return self.sample_states([rng])[0]
+
+    def sample_states(self, rngs):
+        # per row the wobble, then a uniformly random attitude (rotations.random: a normalised 4-D
+        # Gaussian); the arithmetic for all rows at once
         p = self.perturbation
-        w = self.spin_rate * (np.array([0.0, 1.0, 0.0]) + rng.uniform(-p, p, 3))
-        return np.concatenate([rotations.random(rng), w])
+        draws = np.array([[*rng.uniform(-p, p, 3), *rng.standard_normal(4)] for rng in rngs])
+        w = self.spin_rate * (np.array([0.0, 1.0, 0.0]) + draws[:, :3])
+        return np.concatenate([rotations.normalize(draws[:, 3:]), w], axis=-1)
 
     def reward(self, previous, state, action):
         alignment = 1.0 - spin_angle(state[..., 4:], 1) / self.max_angle
@@ -447,9 +453,14 @@ class HeavyTopEnv(MechEnv):
         return self.max_torque * (action[..., :1] * e_theta + action[..., 1:2] * e_phi)
 
     def sample_state(self, rng):
-        theta = rng.uniform(*self.initial_inclination)
-        q = euler_quaternion(rng.uniform(0, 2 * np.pi), theta, rng.uniform(0, 2 * np.pi))
-        return np.concatenate([q, [0.0, 0.0, self.spin_rate]])
+        return self.sample_states([rng])[0]
+
+    def sample_states(self, rngs):
+        # per row the inclination, azimuth and spin phase; the quaternions for all rows at once
+        theta, phi, psi = np.array([(rng.uniform(*self.initial_inclination), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi))
+                                    for rng in rngs]).T
+        spin = np.broadcast_to([0.0, 0.0, self.spin_rate], (len(rngs), 3))
+        return np.concatenate([euler_quaternion(phi, theta, psi), spin], axis=-1)
 
     def reward(self, previous, state, action):
         o = self.observe(state)
