@@ -44,3 +44,20 @@ mech_envs/SphericalPendulum-v0:
   use_sde: True
   sde_sample_freq: 4
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
+
+# 4000-step episodes: a long horizon (gamma 0.999, lambda 0.98) and longer rollouts.  Measured on
+# seed 0 (10 evaluation episodes, seeds 10000-10009): the default entry at 300k steps returned -11.1
+# (3 seeds -19.5 +- 13.7), this entry -1.22 at 1M steps and -0.59 at 3M (zero action -1.31).
+mech_envs/ThreeBodyTransfer-v0:
+  n_envs: 16
+  n_timesteps: !!float 3e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 512
+  batch_size: 512
+  gae_lambda: 0.98
+  gamma: 0.999
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  ent_coef: 0.0
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
