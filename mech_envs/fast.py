@@ -9,14 +9,20 @@ disk (``cache=True``, in ``__pycache__``), so only the first process on a machin
 The pure-numpy ``System.integrate_reference`` stays the reference implementation: tests/test_fast.py
 holds every kernel to it at 1e-12.
 
+Kernels: systems/rigid_body_fast.py (RigidBody), systems/lagrangian_family_fast.py (SlidingWedge,
+SphericalPendulum: they inline the systems' own component functions, so the equations exist once),
+systems/gravitation_fast.py (TwoBody, NBody, and the conic and synodic frame the gravitation tasks
+read every step).
+
 Giving another system a fast path: override ``System.fast_integrator()`` to return a callable
 ``(state, control, dt, substeps) -> new state`` batched over leading axes (``as_rows`` flattens them),
 doing what ``integrate_reference`` does; the single env, the vector envs and the SB3 adapter then use
 it through ``System.integrate``, and tests/test_fast.py compares it with the reference on every
-registered id whose system has one.  What paid off for the rigid body (systems/rigid_body_fast.py):
-the batch as components x rows with the row loop innermost and branch-free (flags as compile-time
-constants), so LLVM vectorises across rows; a row-by-row loop was 2.5-5x slower.  Set ``MECH_ENVS_FAST=0`` (or :data:`ENABLED` = False) to run the
-reference path everywhere; without numba installed the reference path is used.
+registered id whose system has one.  What paid off (measured, BENCHMARKS.md): the batch as
+components x rows with the row loop innermost and branch-free (flags as compile-time constants,
+numpy's error model: see :func:`njit`), so LLVM vectorises across rows; a row-by-row loop was
+2.5-5x slower.  Set ``MECH_ENVS_FAST=0`` (or :data:`ENABLED` = False) to run the reference path
+everywhere; without numba installed the reference path is used.
 """
 
 from __future__ import annotations
@@ -35,10 +41,24 @@ ENABLED: bool = numba is not None and os.environ.get("MECH_ENVS_FAST", "1") not 
 
 
 def njit(function):
-    """``numba.njit(cache=True)``: compiled on first call, cached on disk for later processes."""
+    """``numba.njit(cache=True)`` with numpy's floating-point error model: compiled on first call,
+    cached on disk for later processes.
+
+    numpy's model, not numba's default ("python"): a division by zero gives inf/nan, as the numpy
+    reference does (at a collision, say), which the tasks' ``numerically_bad`` catch; the default
+    raises ZeroDivisionError, i.e. a branch on every divisor that varies per row, and that branch
+    kept LLVM from vectorising the row loops (measured: no packed ``vdivpd`` in the assembly, ~1 M
+    Kepler rows/s, 1.8 ms per pendulum step at B = 4096, against 4.8 M rows/s and 0.49 ms without it).
+    """
     if numba is None:
         return function
-    return numba.njit(cache=True, nogil=True)(function)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+
+
+def inline(function):
+    """Compiled into its callers (no call overhead; vectorised with their loops, and branches on
+    constant flags vanish); the plain function without numba."""
+    return function if numba is None else numba.njit(inline="always", error_model="numpy")(function)
 
 
 def as_rows(state: np.ndarray, control: np.ndarray, control_dim: int):

@@ -197,7 +197,7 @@ def test_gravitation_kernels_match_reference(name):
 
 
 def test_gravitation_kernels_give_inf_not_an_exception_at_a_collision():
-    """numpy's error model (gravitation_fast.njit): a collision gives non-finite numbers, as the
+    """numpy's error model (mech_envs.fast.njit): a collision gives non-finite numbers, as the
     reference does, which the tasks' numerically_bad then catch."""
     from mech_envs.systems.gravitation import NBody, TwoBody
 

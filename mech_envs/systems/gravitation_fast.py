@@ -25,29 +25,11 @@ import math
 
 import numpy as np
 
-from mech_envs.fast import numba
-
-
-def njit(function):
-    """:func:`mech_envs.fast.njit` (cached on disk) with numpy's floating-point error model.
-
-    numba's default ("python") model turns a division by zero into a ZeroDivisionError, i.e. a
-    branch on every ``/ d³`` inside the row loop; that branch stopped LLVM from vectorising the loop
-    (measured: no ``vdivpd``/``vsqrtpd`` in the assembly, ~1 M Kepler rows/s).  numpy's model gives
-    inf/nan as the numpy reference does at a collision, which the tasks' ``numerically_bad`` catch.
-    """
-    if numba is None:
-        return function
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
-
-
-def _inline(function):
-    """Inlined into its callers at compile time."""
-    return function if numba is None else numba.njit(inline="always", error_model="numpy")(function)
+from mech_envs.fast import inline, njit
 
 
 # ----- TwoBody -------------------------------------------------------------------------------
-@_inline
+@inline
 def _kepler_acceleration(x, y, z, ux, uy, uz, gamma):
     """``-γ r / |r|³ + u``, rr = (x² + y²) + z² as ``TwoBody.derivative`` sums it.  One division
     ``γ / |r|³`` instead of the reference's three ``(-γ x) / |r|³``: the divisions bound the kernel's
@@ -96,7 +78,7 @@ def integrate_two_body(rows: np.ndarray, controls: np.ndarray, gamma: float, dt:
 
 
 # ----- NBody, three bodies: a whole RK4 step in registers -------------------------------------
-@_inline
+@inline
 def _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2):
     """The nine accelerations of positions ``p`` (a 9-tuple), thrust ``u`` on body 3; each pair's
     ``1/d³`` once, ``a_i = Σ_j G m_j (r_j - r_i) / d³`` summed over ascending j as the reference."""
@@ -115,14 +97,14 @@ def _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2):
             (-(f20 * dx02) - f21 * dx12) + ux, (-(f20 * dy02) - f21 * dy12) + uy, (-(f20 * dz02) - f21 * dz12) + uz)
 
 
-@_inline
+@inline
 def _axpy9(x, f, k):
     """``x + f k`` of 9-tuples."""
     return (x[0] + f * k[0], x[1] + f * k[1], x[2] + f * k[2], x[3] + f * k[3], x[4] + f * k[4],
             x[5] + f * k[5], x[6] + f * k[6], x[7] + f * k[7], x[8] + f * k[8])
 
 
-@_inline
+@inline
 def _rk4_sum9(x, w, k1, k2, k3, k4):
     """``x + w (k1 + 2 (k2 + k3) + k4)`` of 9-tuples, summed as :func:`~mech_envs.integrators.rk4_step`."""
     return (x[0] + w * ((k1[0] + 2.0 * (k2[0] + k3[0])) + k4[0]), x[1] + w * ((k1[1] + 2.0 * (k2[1] + k3[1])) + k4[1]),
@@ -141,7 +123,7 @@ _THRUST = np.uint64(18 * LANES)
 _BLOCK = np.uint64(21 * LANES)
 
 
-@_inline
+@inline
 def _load9(x, i):
     """``x[i], x[i + L], ..., x[i + 8 L]``: nine components of one row of a packed block."""
     i1 = i + _L
@@ -155,7 +137,7 @@ def _load9(x, i):
     return (x[i], x[i1], x[i2], x[i3], x[i4], x[i5], x[i6], x[i7], x[i8])
 
 
-@_inline
+@inline
 def _store9(x, i, values):
     """The inverse of :func:`_load9`."""
     i1 = i + _L
@@ -345,7 +327,7 @@ def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: 
 
 
 # ----- the two-body conic through a relative state (the tasks' hot geometry) -------------------
-@_inline
+@inline
 def _conic(x, y, z, vx, vy, vz, gm, dt):
     """|r|, a, e_x, e_y, e_z, e and the closest approach within ``dt`` of one relative state: the
     formulas of ``gravitation.semi_major_axis``, ``eccentricity_vector``, ``periapsis_distance`` and

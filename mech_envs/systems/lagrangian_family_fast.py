@@ -25,23 +25,8 @@ import inspect
 
 import numpy as np
 
-from mech_envs.fast import numba
+from mech_envs.fast import inline, njit
 from mech_envs.systems import sliding_wedge, spherical_pendulum
-
-
-def _njit_numpy_errors(function):
-    """:func:`mech_envs.fast.njit` with numpy's error model: a float division by zero gives inf/nan, as
-    in the numpy reference, instead of raising.  Python's model checks every divisor that varies per
-    row, and that branch kept LLVM from vectorising the pendulum's row loop (measured: no packed
-    instructions at all, 1.8 ms per control step at B = 4096)."""
-    if numba is None:
-        return function
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
-
-
-def _inline(function):
-    """Compiled into its callers (no call overhead, vectorisable with them); the function itself without numba."""
-    return function if numba is None else numba.njit(inline="always")(function)
 
 
 def _stamp(*functions) -> int:
@@ -51,9 +36,9 @@ def _stamp(*functions) -> int:
     return int.from_bytes(digest[:7], "little")
 
 
-_wedge_rates = _inline(sliding_wedge.rates)
-_acceleration = _inline(spherical_pendulum.acceleration)
-_onto_sphere = _inline(spherical_pendulum.onto_sphere)
+_wedge_rates = inline(sliding_wedge.rates)
+_acceleration = inline(spherical_pendulum.acceleration)
+_onto_sphere = inline(spherical_pendulum.onto_sphere)
 
 
 def _wedge_kernel(stamp):
@@ -77,7 +62,7 @@ def _wedge_kernel(stamp):
                 VW[r] = x3 + s * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
         return x
 
-    return _njit_numpy_errors(rk4_wedge)
+    return njit(rk4_wedge)
 
 
 def _pendulum_kernel(stamp):
@@ -110,7 +95,7 @@ def _pendulum_kernel(stamp):
             X[r], Y[r], Z[r], VX[r], VY[r], VZ[r] = _onto_sphere(X[r], Y[r], Z[r], VX[r], VY[r], VZ[r], length)
         return x
 
-    return _njit_numpy_errors(rk4_pendulum)
+    return njit(rk4_pendulum)
 
 
 _rk4_wedge = _wedge_kernel(_stamp(sliding_wedge.rates))

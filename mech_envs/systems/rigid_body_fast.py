@@ -23,15 +23,10 @@ import math
 
 import numpy as np
 
-from mech_envs.fast import numba, njit
+from mech_envs.fast import inline, njit
 
 
-def _inline(function):
-    """Inlined into its callers at compile time: the branches on constant flags then vanish."""
-    return function if numba is None else numba.njit(inline="always")(function)
-
-
-@_inline
+@inline
 def derivative(qw, qx, qy, qz, w1, w2, w3, t1, t2, t3, i1, i2, i3, mgr, inertial, gravity):
     """``(q', w')`` of one state under the torque ``(t1, t2, t3)`` (body, or inertial if ``inertial``)."""
     if inertial:  # rotations.rotate_inverse: a = 2 (t x u), t + qw a + a x u, with u = (qx, qy, qz)
