@@ -124,8 +124,8 @@ _BLOCK = np.uint64(21 * LANES)
 
 
 @inline
-def _load9(x, i):
-    """``x[i], x[i + L], ..., x[i + 8 L]``: nine components of one row of a packed block."""
+def _offsets9(i):
+    """``i, i + L, ..., i + 8 L``: where the nine components of one row of a packed block lie."""
     i1 = i + _L
     i2 = i1 + _L
     i3 = i2 + _L
@@ -133,22 +133,21 @@ def _load9(x, i):
     i5 = i4 + _L
     i6 = i5 + _L
     i7 = i6 + _L
-    i8 = i7 + _L
-    return (x[i], x[i1], x[i2], x[i3], x[i4], x[i5], x[i6], x[i7], x[i8])
+    return i, i1, i2, i3, i4, i5, i6, i7, i7 + _L
+
+
+@inline
+def _load9(x, i):
+    """Nine components of one row of a packed block."""
+    o = _offsets9(i)
+    return (x[o[0]], x[o[1]], x[o[2]], x[o[3]], x[o[4]], x[o[5]], x[o[6]], x[o[7]], x[o[8]])
 
 
 @inline
 def _store9(x, i, values):
     """The inverse of :func:`_load9`."""
-    i1 = i + _L
-    i2 = i1 + _L
-    i3 = i2 + _L
-    i4 = i3 + _L
-    i5 = i4 + _L
-    i6 = i5 + _L
-    i7 = i6 + _L
-    i8 = i7 + _L
-    x[i], x[i1], x[i2], x[i3], x[i4], x[i5], x[i6], x[i7], x[i8] = values
+    o = _offsets9(i)
+    x[o[0]], x[o[1]], x[o[2]], x[o[3]], x[o[4]], x[o[5]], x[o[6]], x[o[7]], x[o[8]] = values
 
 
 @njit
