@@ -215,9 +215,13 @@ class KeplerTransferEnv(_ThrustTask):
         return float(a), float(e)
 
     # ----- the craft's local frame, batched ------------------------------------------------
+    def local_frame(self, state: np.ndarray):
+        """Unit vectors radial (in the ecliptic), along-track (ẑ x radial), normal (ẑ), (..., 3) each;
+        once per state (:meth:`MechEnv.derived`): ``observe`` needs it, and ``control`` on the next step."""
+        return self.derived("local_frame", state, self._local_frame)
+
     @staticmethod
-    def local_frame(state: np.ndarray):
-        """Unit vectors radial (in the ecliptic), along-track (ẑ x radial), normal (ẑ), (..., 3) each."""
+    def _local_frame(state: np.ndarray):
         r = _contiguous(state[..., :3])
         z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), r.shape)
         radial = _unit(r * np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
@@ -252,9 +256,14 @@ class KeplerTransferEnv(_ThrustTask):
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
+        return self.sample_states([rng])[0]
+
+    def sample_states(self, rngs):
+        # per row the periapsis argument and the true anomaly; the orbits for all rows at once (a
+        # truncation resets every row of a vector env on the same step)
         a, e = self.start_orbit
-        return state_from_elements(a, e, periapsis_argument=rng.uniform(0, 2 * np.pi), true_anomaly=rng.uniform(0, 2 * np.pi),
-                                   gamma=self.system.gamma)
+        omega, nu = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).T
+        return state_from_elements(a, e, periapsis_argument=omega, true_anomaly=nu, gamma=self.system.gamma)
 
     def observe(self, state):
         radial, along, normal = self.local_frame(state)
@@ -634,12 +643,17 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
-        x = self.primaries_state(rng.uniform(0, 2 * np.pi))
+        return self.sample_states([rng])[0]
+
+    def sample_states(self, rngs):
+        # per row the primaries' phase and the craft's angle; the states for all rows at once
+        phase, angle = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).T
+        x = self.primaries_state(phase)
         r, v = self.system.positions(x), self.system.velocities(x)
-        angle = rng.uniform(0, 2 * np.pi)
         speed = np.sqrt(self.system.gm[0] / self.start_radius)
-        r[2] = r[0] + self.start_radius * np.array([np.cos(angle), np.sin(angle), 0.0])
-        v[2] = v[0] + speed * np.array([-np.sin(angle), np.cos(angle), 0.0])  # prograde, like the Moon
+        zero = np.zeros_like(angle)
+        r[:, 2] = r[:, 0] + self.start_radius * np.stack([np.cos(angle), np.sin(angle), zero], axis=-1)
+        v[:, 2] = v[:, 0] + speed * np.stack([-np.sin(angle), np.cos(angle), zero], axis=-1)  # prograde, like the Moon
         return self.system.pack(r, v)
 
     def observe(self, state):
