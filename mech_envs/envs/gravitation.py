@@ -465,18 +465,22 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         self.observation_space = gym.spaces.Box(-b, b, (6,), dtype=np.float32)
 
     def offset(self, state: np.ndarray) -> np.ndarray:
-        """The craft's co-rotating position and velocity relative to L1 (..., 6), physical units."""
-        return self.system.to_synodic(state) - np.concatenate([self.l1, np.zeros(3)])
+        """The craft's co-rotating position and velocity relative to L1 (..., 6), physical units; once
+        per state (:meth:`MechEnv.derived`): observe, reward and the memory's readings need it."""
+        return self.derived("offset", state, lambda s: self.system.to_synodic(s) - np.concatenate([self.l1, np.zeros(3)]))
 
     def sample_state(self, rng):
         return self.sample_states([rng])[0]
 
     def sample_states(self, rngs):
-        # the draws row by row (phase, position noise, velocity noise), the frame change for all at once
-        draws = np.array([[rng.uniform(0, 2 * np.pi), *rng.uniform(-self.position_noise, self.position_noise, 3),
-                           *rng.uniform(-self.velocity_noise, self.velocity_noise, 3)] for rng in rngs])
-        x = self.primaries_state(draws[:, 0])
-        noise = np.concatenate([draws[:, 1:4], self.mean_motion * draws[:, 4:7]], axis=-1)
+        # per row one call for its seven draws — the phase, the position noise, the velocity noise, as
+        # rng.uniform would draw them one after another (it computes low + (high - low) * rng.random())
+        # — then the arithmetic and the frame change for all rows at once
+        u = np.array([rng.random(7) for rng in rngs]).reshape(len(rngs), 7)
+        p, w = self.position_noise, self.velocity_noise
+        phase = 0.0 + (2 * np.pi - 0.0) * u[:, 0]
+        x = self.primaries_state(phase)
+        noise = np.concatenate([-p + (p - -p) * u[:, 1:4], self.mean_motion * (-w + (w - -w) * u[:, 4:7])], axis=-1)
         return self.system.from_synodic(x, np.concatenate([self.l1, np.zeros(3)]) + noise)
 
     def observe(self, state):
