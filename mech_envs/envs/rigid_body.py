@@ -28,9 +28,9 @@ MAX_TURN_PER_SUBSTEP = 0.5  # rad; RK4's local error grows as (|w| h)^5: past th
 
 def step_too_coarse(env: MechEnv, state: np.ndarray) -> np.ndarray:
     """Rows whose spin turns the body by more than 0.5 rad in one RK4 substep (or are non-finite)."""
-    finite = arrays.all_finite(state)
-    turn = arrays.norm(np.where(finite[..., None], state, 0.0)[..., 4:]) * (env.dt / env.substeps)
-    return ~finite | (turn > MAX_TURN_PER_SUBSTEP)
+    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite row's turn is inf or nan; it is flagged as non-finite
+        turn = arrays.norm(state[..., 4:]) * (env.dt / env.substeps)
+    return ~arrays.all_finite(state) | (turn > MAX_TURN_PER_SUBSTEP)
 
 
 class _RigidBodyTask(MechEnv):
@@ -51,9 +51,6 @@ class _RigidBodyTask(MechEnv):
 
     def observe(self, state: np.ndarray) -> np.ndarray:
         return state[..., 4:] / self.spin_rate
-
-    def task_info(self, state, memory, terminated):
-        return {"kinetic_energy": self.system.kinetic_energy(state)}  # L and the energy are among the invariants
 
     def render_frame(self, state: np.ndarray) -> np.ndarray:
         return draw_box_body(state, self.system.inertia, self.system.angular_momentum(state))
@@ -439,7 +436,9 @@ class HeavyTopEnv(MechEnv):
 
     def _observe(self, state):
         theta, e3, e_theta, e_phi = self.nodal_frame(state)
-        axis_rate = arrays.cross(rotations.rotate(state[..., :4], state[..., 4:]), e3)
+        # ė3 = ω x e3 = R (w x ê3) = R (w2, -w1, 0): the axis' velocity from the body rates, one rotation
+        w = state[..., 4:]
+        axis_rate = rotations.rotate(state[..., :4], np.stack([w[..., 1], -w[..., 0], np.zeros_like(w[..., 0])], axis=-1))
         phi_star = self.steady_precession_rate(state[..., 6], self.target_inclination)
         return np.stack([
             (theta - self.target_inclination) / self.theta_scale,
@@ -475,8 +474,8 @@ class HeavyTopEnv(MechEnv):
         o = self.observe(state)
         theta = self.nodal_frame(state)[0]
         success = (np.abs(theta - self.target_inclination) < np.radians(2.0)) & (np.hypot(o[..., 1], o[..., 2]) < 0.15)
-        return {"inclination": theta, "kinetic_energy": self.system.kinetic_energy(state),
-                "potential_energy": self.system.potential_energy(state), "is_success": success & ~terminated}
+        # the energy, L_z and w3 are in info as the invariants
+        return {"inclination": theta, "is_success": success & ~terminated}
 
     def render_frame(self, state):
         return draw_top(state, self.system.com_distance, radius=0.025, angular_momentum=self.system.angular_momentum(state))
