@@ -107,7 +107,7 @@ class BatchedEpisodes:
                 new[j] = task.system.validate_state(given)
         if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
             new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
-        memory, invariants = {**parameters, **task.initial_memory(new)}, task.system.invariants(new)
+        memory, invariants = {**parameters, **task.initial_memory(new)}, task.invariants(new)
         if not self.started:
             if not np.array_equal(rows, self._all):
                 raise RuntimeError("the first reset must reset every sub-env")

@@ -119,6 +119,11 @@ class MechEnv(gym.Env):
         """States the integrator cannot be trusted on; non-finite ones by default."""
         return ~arrays.all_finite(state)
 
+    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """The system's invariants of state(s), reported in ``info`` with their drift since reset:
+        :meth:`System.invariants` (a task may hand it what it computed for the step already)."""
+        return self.system.invariants(state)
+
     def task_info(self, state: np.ndarray, memory: dict[str, np.ndarray], terminated: np.ndarray) -> dict[str, np.ndarray]:
         """Extra per-step information of the task (e.g. ``is_success``), batched."""
         return {}
@@ -176,7 +181,7 @@ class MechEnv(gym.Env):
             self._state = self.system.validate_state(options["state"])
         else:
             self._state = self.sample_state(self.np_random)
-        self._start_invariants = self.system.invariants(self._state)
+        self._start_invariants = self.invariants(self._state)
         self._memory = {**{k: np.asarray(v, dtype=np.float64) for k, v in parameters.items()}, **self.initial_memory(self._state)}
         self.use_episode(self._memory)
         if self.render_mode == "human":
@@ -224,7 +229,7 @@ class MechEnv(gym.Env):
         self.use_episode(memory)
         info: dict[str, Any] = {"numerical_error": numerical_error}
         info.update({f"reward_{k}": v for k, v in terms.items()})
-        now = self.system.invariants(state)
+        now = self.invariants(state)
         info.update(now)
         drift = relative_drift(now, start_invariants, self.system.vector_invariants)
         info.update({f"{k}_drift": v for k, v in drift.items()})

@@ -232,6 +232,9 @@ class KeplerTransferEnv(_ThrustTask):
         state (:meth:`MechEnv.derived`): observe, reward (of both states), outcome and numerically_bad read it."""
         return self.derived("conic", state, lambda s: conic(s[..., :3], s[..., 3:], self.system.gamma, self.dt))
 
+    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        return self.system.invariants(state, osculating=self.conic(state))  # the step's conic, not a second one
+
     def distance_to_target(self, state: np.ndarray, osculating=None):
         """``|a*/a - 1|`` and ``|e - e*|``; ``a*/a = a* (2/r - v²/γ)`` is finite for every orbit."""
         c = self.conic(state) if osculating is None else osculating

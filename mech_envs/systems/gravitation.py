@@ -363,11 +363,13 @@ class TwoBody(System):
         """Laplace-Runge-Lenz vector / γ: ``e = v x h / γ - r / |r|``, pointing to periapsis."""
         return eccentricity_vector(state[..., :3], state[..., 3:], self.gamma)
 
-    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
-        # the eccentricity vector through conic (compiled on the fast path, the same bits): every
-        # step of every env reports it; dt only sets the unused look-ahead
-        return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state),
-                "eccentricity_vector": conic(state[..., :3], state[..., 3:], self.gamma, 1.0)["e_vec"]}
+    def invariants(self, state: np.ndarray, osculating: dict | None = None) -> dict[str, np.ndarray]:
+        """Energy, angular momentum and eccentricity vector; the last from ``osculating``, the state's
+        :func:`conic` if the caller has it, else through :func:`conic` (compiled on the fast path, the
+        same bits: every step of every env reports it; dt only sets the unused look-ahead)."""
+        if osculating is None:
+            osculating = conic(state[..., :3], state[..., 3:], self.gamma, 1.0)
+        return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state), "eccentricity_vector": osculating["e_vec"]}
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
