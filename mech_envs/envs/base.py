@@ -230,10 +230,12 @@ class MechEnv(gym.Env):
         info: dict[str, Any] = {"numerical_error": numerical_error}
         info.update({f"reward_{k}": v for k, v in terms.items()})
         now = self.invariants(state)
-        info.update(now)
         drift = relative_drift(now, start_invariants, self.system.vector_invariants)
+        # copies of what tasks hand over: their values may be the episode memory's or a memo's
+        # (MechEnv.derived), and the caller owns what info holds (it may keep or change it)
+        info.update({k: np.array(v) for k, v in now.items()})
         info.update({f"{k}_drift": v for k, v in drift.items()})
-        info.update(self.task_info(state, memory, terminated))
+        info.update({k: np.array(v) for k, v in self.task_info(state, memory, terminated).items()})
         return info
 
     def check_action(self, action) -> np.ndarray:

@@ -267,8 +267,7 @@ class SphericalPendulumEnv(MechEnv):
     def task_info(self, state, memory, terminated):
         tilt = self._of("tilt", state)
         rate = arrays.norm(self._of("angular_velocity", state))
-        # copies: the caller owns what info holds, and may change it in place
-        return {"tilt": tilt.copy(), "constraint_error": self._of("constraint_error", state).copy(),
+        return {"tilt": tilt, "constraint_error": self._of("constraint_error", state),  # batched_info copies them
                 "is_success": (tilt < 0.1) & (rate < 0.5 * self.natural_rate) & ~terminated}
 
     def render_frame(self, state):
