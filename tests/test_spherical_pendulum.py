@@ -189,11 +189,15 @@ def test_the_tasks_per_state_memo_follows_in_place_changes():
     task = gym.make("mech_envs/SphericalPendulum-v0").unwrapped
     states = np.stack([task.reset(seed=s)[0] is not None and task.state for s in range(4)])
     first = task.observe(states).copy()
-    info = task.task_info(states, {}, np.zeros(4, dtype=bool))
-    info["tilt"][:] = -1.0  # the caller's copy: changing it leaves the memo alone
-    np.testing.assert_array_equal(task.task_info(states, {}, np.zeros(4, dtype=bool))["tilt"], task.system.tilt(states))
+    no = np.zeros(4, dtype=bool)
+
+    def info():
+        return task.batched_info(states, {}, task.invariants(states), {}, no, no)
+
+    info()["tilt"][:] = -1.0  # the caller's copy (batched_info copies): changing it leaves the memo alone
+    np.testing.assert_array_equal(info()["tilt"], task.system.tilt(states))
     states[1] = task.sample_state(np.random.default_rng(9))  # same object, new row
     np.testing.assert_array_equal(task.observe(states)[[0, 2, 3]], first[[0, 2, 3]])
     np.testing.assert_array_equal(task.observe(states)[1, 3:], task.system.angular_velocity(states[1]) / task.natural_rate)
-    np.testing.assert_array_equal(task.task_info(states, {}, np.zeros(4, dtype=bool))["tilt"], task.system.tilt(states))
+    np.testing.assert_array_equal(info()["tilt"], task.system.tilt(states))
     assert task.observe(states[2]).shape == (6,)  # another shape, same bytes as nothing before
