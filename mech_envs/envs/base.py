@@ -249,8 +249,16 @@ class MechEnv(gym.Env):
         return a.clip(-1.0, 1.0)
 
     def _observation(self, state: np.ndarray) -> np.ndarray:
-        space = self.observation_space
-        return self.observe(state).clip(space.low, space.high).astype(np.float32)
+        low, high = self._observation_bounds()
+        return self.observe(state).clip(low, high).astype(np.float32)
+
+    def _observation_bounds(self):
+        """The observation space's bounds, as two numbers where they are the same for every component:
+        clipping a (B, d) batch to (d,) bounds runs B inner loops of d, to numbers one loop."""
+        low, high = self.observation_space.low, self.observation_space.high
+        if np.all(low == low.flat[0]) and np.all(high == high.flat[0]):
+            return low.flat[0], high.flat[0]
+        return low, high
 
     def _info(self, state: np.ndarray, terms: dict, terminated, numerical_error: bool = False) -> dict[str, Any]:
         """:meth:`batched_info` of the one state, scalars as Python floats and bools."""

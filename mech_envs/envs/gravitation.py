@@ -222,10 +222,17 @@ class KeplerTransferEnv(_ThrustTask):
 
     @staticmethod
     def _local_frame(state: np.ndarray):
-        r = _contiguous(state[..., :3])
-        z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), r.shape)
-        radial = _unit(r * np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
-        return radial, cross(z, radial), z
+        # radial = (x, y, 0) / ρ ((1, 0, 0) at ρ = 0), along = ẑ x radial = (-radial_y, radial_x, 0),
+        # written per component: on (B, 3) arrays the vector forms cost a dozen numpy calls more
+        x, y = state[..., 0], state[..., 1]
+        rho = np.sqrt(x * x + y * y)
+        axis = rho > 0
+        safe = np.where(axis, rho, 1.0)
+        radial, along = np.zeros(state.shape[:-1] + (3,)), np.zeros(state.shape[:-1] + (3,))
+        radial[..., 0], radial[..., 1] = np.where(axis, x / safe, 1.0), np.where(axis, y / safe, 0.0)
+        along[..., 0], along[..., 1] = -radial[..., 1], radial[..., 0]
+        normal = np.broadcast_to(np.array([0.0, 0.0, 1.0]), radial.shape)
+        return radial, along, normal
 
     def conic(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """The osculating conic of state(s) (:func:`~mech_envs.systems.gravitation.conic`), once per
@@ -269,18 +276,26 @@ class KeplerTransferEnv(_ThrustTask):
         return state_from_elements(a, e, periapsis_argument=omega, true_anomaly=nu, gamma=self.system.gamma)
 
     def observe(self, state):
-        radial, along, normal = self.local_frame(state)
-        r, v = _contiguous(state[..., :3]), _contiguous(state[..., 3:])
+        radial, _, _ = self.local_frame(state)
+        cos, sin = radial[..., 0], radial[..., 1]  # the along-track direction is (-sin, cos, 0)
+        x, y, z = state[..., 0], state[..., 1], state[..., 2]
+        vx, vy, vz = state[..., 3], state[..., 4], state[..., 5]
         a_star, e_star = self.target_orbit
         c = self.conic(state)
-        inverse_a = 2.0 / c["r"] - arrays.dot(v, v) / self.system.gamma
-        ecc = c["e_vec"]
-        return np.stack([
-            arrays.dot(r, radial) / a_star - 1.0, r[..., 2] / a_star,
-            arrays.dot(v, radial) / self.speed_scale, arrays.dot(v, along) / self.speed_scale, v[..., 2] / self.speed_scale,
-            a_star * inverse_a - 1.0, c["e"] - e_star,
-            arrays.dot(ecc, radial), arrays.dot(ecc, along),
-        ], axis=-1)
+        inverse_a = 2.0 / c["r"] - ((vx * vx + vy * vy) + vz * vz) / self.system.gamma
+        ex, ey = c["e_vec"][..., 0], c["e_vec"][..., 1]
+        # the table above, per component (projections on the local frame written out: fewer numpy calls)
+        out = np.empty(state.shape[:-1] + (9,))
+        out[..., 0] = (x * cos + y * sin) / a_star - 1.0
+        out[..., 1] = z / a_star
+        out[..., 2] = (vx * cos + vy * sin) / self.speed_scale
+        out[..., 3] = (vy * cos - vx * sin) / self.speed_scale
+        out[..., 4] = vz / self.speed_scale
+        out[..., 5] = a_star * inverse_a - 1.0
+        out[..., 6] = c["e"] - e_star
+        out[..., 7] = ex * cos + ey * sin
+        out[..., 8] = ey * cos - ex * sin
+        return out
 
     def control(self, action, state):
         radial, along, normal = self.local_frame(state)
