@@ -106,7 +106,8 @@ class RigidBody(System):
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
         """``V = M g R cos θ`` (J), θ the inclination of body axis 3; zero at the fixed point's level."""
-        return self.mgR * self.symmetry_axis(state[..., :4])[..., 2]
+        x, y = state[..., 1], state[..., 2]  # qx, qy: (e3)_z = 1 - 2 (qx² + qy²), the third row of symmetry_axis
+        return self.mgR * (1 - 2 * (x * x + y * y))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         return self.kinetic_energy(state) + self.potential_energy(state)
