@@ -300,8 +300,9 @@ def test_euler_quaternion_is_the_product_of_its_three_rotations():
     np.testing.assert_allclose(e3, [np.sin(0.4) * np.sin(0.7), -np.sin(0.4) * np.cos(0.7), np.cos(0.4)], atol=1e-15)
 
 
-def test_vertical_angular_momentum_is_the_z_component_of_l():
+def test_vertical_components_match_the_full_vectors():
     body = RigidBody((0.3, 0.4, 0.5), 2.0, -0.1, 9.81)
     rng = np.random.default_rng(3)
     states = np.concatenate([rotations.random(rng, 20), rng.normal(0, 2, (20, 3))], axis=-1)
     np.testing.assert_allclose(body.vertical_angular_momentum(states), body.angular_momentum(states)[:, 2], rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(body.potential_energy(states), body.mgR * body.symmetry_axis(states[:, :4])[:, 2])
