@@ -571,13 +571,21 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     ## Rewards
     ``r = Φ(s') - Φ(s) - fuel_weight · |a| dt + capture_reward · [captured] - failure_penalty · [failure]``,
-    with ``Φ = -shaping_scale · min(d_Moon, 2)`` (potential-based shaping toward the Moon) and
-    "captured" = within ``capture_radius`` of the Moon with ε_Moon < 0.  Holding the capture for the
-    ``hold_steps`` that success needs earns ``capture_reward · hold_steps`` (10).  The failure
-    penalty (25) exceeds the largest fuel cost still to come (8 = 80 · 0.1 · 1) plus the shaping
-    gained by flying into the Moon from the start orbit (at most 10 · 1.25), so a crash never
-    pays.  The reward is a function of the transition alone; the hold counter lives in the
-    episode memory.
+    with the potential-based shaping
+
+        Φ = -shaping_scale · min(d_Moon, 2) - jacobi_scale · max(C - C*, 0),
+
+    toward the Moon and toward the Jacobi constant ``C* = (C(L1) + C(L2)) / 2`` = 3.1802 (default
+    ``jacobi_target``): below C(L1) the neck to the Moon's realm is open, above C(L2) the one to the
+    outside is still shut, so the craft can reach the Moon but cannot escape.  The Jacobi term credits
+    the first leg of the transfer — spiralling out of the Earth's realm, which brings the Moon no
+    closer for hundreds of steps — as it is flown; without it PPO (3M steps, 2 seeds) settled on
+    doing nothing: returns -1.22 and -1.38 with impulses 0.02 and 0.06, zero action's -1.31.  "Captured" = within
+    ``capture_radius`` of the Moon with ε_Moon < 0; holding it for the ``hold_steps`` that success
+    needs earns ``capture_reward · hold_steps`` (10).  The failure penalty (25) exceeds all the
+    shaping there is to gain from the start orbit (at most 10 · 1.25 toward the Moon plus
+    5 · (C0 - C*) = 8.9), so a crash never pays.  The reward is a function of the transition alone;
+    the hold counter lives in the episode memory.
 
     ## Starting State
     Primaries at a uniformly random phase; the craft on the circular Earth orbit of radius
@@ -600,6 +608,8 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     | hold_steps | 100 | consecutive captured steps for success (2 time units ≈ 8.7 days) |
     | max_thrust | 0.1 | n² · separation at ``|action| >= 1`` |
     | shaping_scale | 10 | weight of the distance to the Moon in Φ |
+    | jacobi_scale | 5 | weight of the Jacobi constant's excess over ``jacobi_target`` in Φ |
+    | jacobi_target | None | C* in Φ; None: halfway between C(L1) and C(L2) |
     | fuel_weight | 1.0 | reward per unit Δv (n · separation = 1.023 km/s) |
     | capture_reward, failure_penalty | 0.1, 25 | reward per captured step; failure penalty |
     | dt, substeps | 0.02, 10 | control period (≈ 2.1 h), RK4 steps per control step |
@@ -624,17 +634,22 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, start_radius: float = 0.25,
                  capture_radius: float = 0.1, hold_steps: int = 100, max_thrust: float = 0.1, shaping_scale: float = 10.0,
+                 jacobi_scale: float = 5.0, jacobi_target: float | None = None,
                  fuel_weight: float = 1.0, capture_reward: float = 0.1, failure_penalty: float = 25.0,
                  dt: float = 0.02, substeps: int = 10, render_mode: str | None = None):
         self.start_radius = validation.in_range("start_radius", start_radius, 0.02, 0.6)
         self.capture_radius = validation.in_range("capture_radius", capture_radius, 0.005, 0.5)
         self.hold_steps = validation.integer_at_least("hold_steps", hold_steps, 1)
         self.shaping_scale = validation.positive("shaping_scale", shaping_scale, allow_zero=True)
+        self.jacobi_scale = validation.positive("jacobi_scale", jacobi_scale, allow_zero=True)
         self.fuel_weight = validation.positive("fuel_weight", fuel_weight, allow_zero=True)
         self.capture_reward = validation.positive("capture_reward", capture_reward, allow_zero=True)
         self.failure_penalty = validation.positive("failure_penalty", failure_penalty, allow_zero=True)
         super().__init__(masses, gravitational_constant, max_thrust, dt, substeps, render_mode)
         self.jacobi_l1 = float(self.jacobi_at_rest(self.l1))
+        l2 = np.array([collinear_lagrange_points(self.mu)[1], 0.0, 0.0])
+        self.jacobi_target = (0.5 * (self.jacobi_l1 + float(self.jacobi_at_rest(l2))) if jacobi_target is None
+                              else float(validation.finite_vector("jacobi_target", [jacobi_target], 1)[0]))
         self.observation_space = gym.spaces.Box(-self.observation_bound, self.observation_bound, (8,), dtype=np.float32)
 
     # ----- the craft relative to the Moon, batched ----------------------------------------
@@ -661,7 +676,8 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         return arrays.norm(self.system.positions(state)[..., 2, :] - origin) > self.escape_distance
 
     def potential(self, state):
-        return -self.shaping_scale * np.minimum(self.moon_relative(state)[0], 2.0)
+        toward_moon = -self.shaping_scale * np.minimum(self.moon_relative(state)[0], 2.0)
+        return toward_moon - self.jacobi_scale * np.maximum(self.system.jacobi_constant(state) - self.jacobi_target, 0.0)
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
