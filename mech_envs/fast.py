@@ -47,8 +47,13 @@ def njit(function):
     numpy's model, not numba's default ("python"): a division by zero gives inf/nan, as the numpy
     reference does (at a collision, say), which the tasks' ``numerically_bad`` catch; the default
     raises ZeroDivisionError, i.e. a branch on every divisor that varies per row, and that branch
-    kept LLVM from vectorising the row loops (measured: no packed ``vdivpd`` in the assembly, ~1 M
-    Kepler rows/s, 1.8 ms per pendulum step at B = 4096, against 4.8 M rows/s and 0.49 ms without it).
+    kept LLVM from vectorising the row loops (measured: no packed ``vdivpd`` in the assembly and
+    ~1 M Kepler rows/s; the pendulum's control step at B = 4096 took 1.8 ms, 0.49 ms with numpy's model).
+
+    numba's disk cache is keyed on the kernel's own source file (and, for the Lagrangian family, a
+    stamp of the functions it inlines), not on these options: after changing them here, delete the
+    caches (``find mech_envs -name '*.nb[ic]' -delete``) or a process may load kernels compiled with
+    the old ones.
     """
     if numba is None:
         return function

@@ -121,7 +121,8 @@ class MechEnv(gym.Env):
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """The system's invariants of state(s), reported in ``info`` with their drift since reset:
-        :meth:`System.invariants` (a task may hand it what it computed for the step already)."""
+        :meth:`System.invariants` (a task may hand it what it computed for the step already).  A
+        function of the state alone: at reset it runs before the episode parameters are bound."""
         return self.system.invariants(state)
 
     def task_info(self, state: np.ndarray, memory: dict[str, np.ndarray], terminated: np.ndarray) -> dict[str, np.ndarray]:

@@ -584,7 +584,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     ``capture_radius`` of the Moon with ε_Moon < 0; holding it for the ``hold_steps`` that success
     needs earns ``capture_reward · hold_steps`` (10).  The failure penalty (25) exceeds all the
     shaping there is to gain from the start orbit (at most 10 · 1.25 toward the Moon plus
-    5 · (C0 - C*) = 8.9), so a crash never pays.  The reward is a function of the transition alone;
+    5 · (C0 - C*) ≤ 8.96, i.e. 21.5), so a crash never pays more than coasting on.  The reward is a function of the transition alone;
     the hold counter lives in the episode memory.
 
     ## Starting State
@@ -616,7 +616,8 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     | render_mode | None | ``"rgb_array"`` or ``"human"`` |
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version (unreleased).  2026-12-13: the Jacobi-constant term added to Φ (commit
+      6a098a5); results from earlier commits are of the reward without it.
 
     ## References
     The course notes §4.2 (eq. 6); Szebehely, *Theory of Orbits* (1967) ch. 4 (Jacobi integral,
