@@ -29,5 +29,6 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 
-clean:
+clean:  # also numba's kernel caches (they do not notice a change of mech_envs/fast.py's options)
 	rm -rf .venv runs .pytest_cache
+	find mech_envs -name '*.nb[ic]' -delete

@@ -52,7 +52,7 @@ def njit(function):
 
     numba's disk cache is keyed on the kernel's own source file (and, for the Lagrangian family, a
     stamp of the functions it inlines), not on these options: after changing them here, delete the
-    caches (``find mech_envs -name '*.nb[ic]' -delete``) or a process may load kernels compiled with
+    caches (``make clean`` or ``find mech_envs -name '*.nb[ic]' -delete``) or a process may load kernels compiled with
     the old ones.
     """
     if numba is None:
