@@ -46,8 +46,9 @@ mech_envs/SphericalPendulum-v0:
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
 
 # 4000-step episodes: a long horizon (gamma 0.999, lambda 0.98) and longer rollouts.  Measured on
-# seed 0 (10 evaluation episodes, seeds 10000-10009): the default entry at 300k steps returned -11.1
-# (3 seeds -19.5 +- 13.7), this entry -1.22 at 1M steps and -0.59 at 3M (zero action -1.31).
+# 10 evaluation episodes (seeds 10000-10009), zero action -1.31: before the Jacobi-constant shaping
+# (commit 6a098a5) the default entry at 300k steps returned -19.5 +- 13.7 (3 seeds) and this entry at
+# 3M steps -1.22 and -1.38 (2 seeds: it learned to do nothing); with it, RESULTS.md.
 mech_envs/ThreeBodyTransfer-v0:
   n_envs: 16
   n_timesteps: !!float 3e6
