@@ -371,8 +371,11 @@ class _EarthMoonTask(_ThrustTask):
         return self.max_thrust * np.einsum("...ji,...j->...i", axes, self.scaled_action(action))
 
     def closest_approaches(self, state):
-        """The craft's closest expected approach to the Earth and to the Moon before the next step."""
-        return [self.system.conic_about(state, 2, k, self.dt)["closest"] for k in (0, 1)]
+        """The craft's closest expected approach to the Earth and to the Moon before the next step;
+        once per state (:meth:`MechEnv.derived`): numerically_bad, the reward and the memory's
+        readings all test for collisions."""
+        return self.derived("closest_approaches", state,
+                            lambda s: [self.system.conic_about(s, 2, k, self.dt)["closest"] for k in (0, 1)])
 
     def collided(self, state):
         """Inside a primary now, or on a two-body conic that plunges into it before the next step."""
@@ -659,7 +662,17 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         return self.system.jacobi_constant(self.system.from_synodic(self.primaries_state(0.0), np.concatenate([point, np.zeros(3)])))
 
     def moon_relative(self, state: np.ndarray):
-        """The craft's distance from the Moon and its two-body energy about it, ``½|v - v_M|² - G m2 / d``."""
+        """The craft's distance from the Moon and its two-body energy about it, ``½|v - v_M|² - G m2 / d``;
+        once per state (:meth:`MechEnv.derived`): the potential (of both states), observe, the reward's
+        capture test and the memory's readings need it."""
+        return self.derived("moon_relative", state, self._moon_relative)
+
+    def jacobi_constant(self, state: np.ndarray) -> np.ndarray:
+        """The craft's Jacobi constant (:meth:`NBody.jacobi_constant`), once per state: the potential
+        (of both states) and observe need it."""
+        return self.derived("jacobi_constant", state, self.system.jacobi_constant)
+
+    def _moon_relative(self, state: np.ndarray):
         r, v = self.system.positions(state), self.system.velocities(state)
         dr, dv = r[..., 2, :] - r[..., 1, :], v[..., 2, :] - v[..., 1, :]
         d = arrays.norm(dr)
@@ -678,7 +691,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def potential(self, state):
         toward_moon = -self.shaping_scale * np.minimum(self.moon_relative(state)[0], 2.0)
-        return toward_moon - self.jacobi_scale * np.maximum(self.system.jacobi_constant(state) - self.jacobi_target, 0.0)
+        return toward_moon - self.jacobi_scale * np.maximum(self.jacobi_constant(state) - self.jacobi_target, 0.0)
 
     # ----- hooks ---------------------------------------------------------------------------
     def sample_state(self, rng):
@@ -697,7 +710,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def observe(self, state):
         _, energy = self.moon_relative(state)
-        extra = np.stack([self.system.jacobi_constant(state) - self.jacobi_l1, energy / (self.system.gm[1] / self.capture_radius)], axis=-1)
+        extra = np.stack([self.jacobi_constant(state) - self.jacobi_l1, energy / (self.system.gm[1] / self.capture_radius)], axis=-1)
         return np.concatenate([self.system.to_synodic(state), extra], axis=-1)
 
     def reward(self, previous, state, action):
