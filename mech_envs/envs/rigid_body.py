@@ -463,7 +463,8 @@ class HeavyTopEnv(MechEnv):
 
     def reward(self, previous, state, action):
         o = self.observe(state)
-        closeness = np.exp(-arrays.sum_last(o[..., :3] ** 2))
+        o0, o1, o2 = o[..., 0], o[..., 1], o[..., 2]
+        closeness = np.exp(-((o0 * o0 + o1 * o1) + o2 * o2))
         effort = -self.action_cost * arrays.sum_last(action**2)
         return closeness + effort, {"precession": closeness, "action": effort}
 

@@ -90,8 +90,12 @@ class RigidBody(System):
     @staticmethod
     def vertical_in_body(q: np.ndarray) -> np.ndarray:
         """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (the third row of R(q))."""
+        return np.stack(RigidBody._vertical_components(q), axis=-1)
+
+    @staticmethod
+    def _vertical_components(q: np.ndarray):
         w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-        return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+        return 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
 
     @staticmethod
     def symmetry_axis(q: np.ndarray) -> np.ndarray:
@@ -118,7 +122,9 @@ class RigidBody(System):
 
     def vertical_angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """``L_z``, the vertical component of :meth:`angular_momentum`: ``ẑ_b · I w`` (N·m·s)."""
-        return arrays.dot(self.vertical_in_body(state[..., :4]), self.inertia * state[..., 4:])
+        z1, z2, z3 = self._vertical_components(state[..., :4])  # per component: no (B, 3) temporaries
+        i1, i2, i3 = self.inertia
+        return (z1 * (i1 * state[..., 4]) + z2 * (i2 * state[..., 5])) + z3 * (i3 * state[..., 6])
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero control: energy and the L vector (torque-free); with gravity, energy,
