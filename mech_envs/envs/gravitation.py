@@ -15,7 +15,6 @@ import numpy as np
 from mech_envs import arrays, validation
 from mech_envs.envs.base import MechEnv
 from mech_envs.render.gravitation import draw_heliocentric, draw_synodic, ellipse_points
-from mech_envs.rotations import cross
 from mech_envs.systems.gravitation import (
     PLANETS,
     NBody,
@@ -27,11 +26,6 @@ from mech_envs.systems.gravitation import (
     state_from_elements,
     step_too_coarse,
 )
-
-
-def _unit(x: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    n = arrays.norm(x)[..., None]
-    return np.where(n > 0, x / np.where(n > 0, n, 1.0), fallback)
 
 
 def _contiguous(x: np.ndarray) -> np.ndarray:
