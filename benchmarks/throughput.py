@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -252,7 +251,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.seconds = 2, 0.15
-    sizes = (1024, 4096)
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load_start = os.getloadavg()
     print(f"machine: {machine()}\nfast path: {'numba' if fast.ENABLED else 'off (reference numpy)'}; load average at start {load_start[0]:.2f}", flush=True)

@@ -60,7 +60,7 @@ def test_every_fast_system_matches_reference_on_its_task(env_id):
 def test_disabling_the_fast_path_uses_the_reference(monkeypatch):
     system, dt = RIGID_BODIES["free triaxial, body torque"]
     monkeypatch.setattr(system, "integrate_reference", lambda *args: "reference")
-    assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) is not "reference"  # noqa: F632
+    assert isinstance(system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10), np.ndarray)  # the kernel, not the reference
     monkeypatch.setattr(fast, "ENABLED", False)
     assert system.integrate(np.r_[1.0, 0, 0, 0, 0, 1, 0], np.zeros(3), dt, 10) == "reference"
 
