@@ -20,8 +20,8 @@ $(STAMP): pyproject.toml
 test: $(STAMP)
 	$(PY) -m pytest -m "not slow" -q
 
-test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q
+test-slow: $(STAMP)  # pytest exits 5 when nothing is marked slow: that is not a failure
+	$(PY) -m pytest -m slow -q; status=$$?; if [ $$status -eq 5 ]; then echo "no checks are marked slow"; else exit $$status; fi
 
 demo: $(STAMP)
 	$(PY) -m training.demo --out runs/demo
