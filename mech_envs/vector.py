@@ -31,6 +31,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.envs.base import MechEnv
 
@@ -64,6 +65,13 @@ class BatchedEpisodes:
         self.rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.started = False
         self._all = np.arange(self.num_envs)
+        # the task's compiled step (chosen when every row resets) and what its latest call produced:
+        # the packed memory and invariants it steps in place (self.memory and self.start_invariants
+        # are views of them), and the rows reset since (their observation and info are the hooks')
+        self.compiled = None
+        self._packed_memory = self._packed_start = None
+        self._output = None
+        self._fresh = np.zeros(self.num_envs, dtype=bool)
 
     # ----- reset ---------------------------------------------------------------------------
     def seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
@@ -108,9 +116,24 @@ class BatchedEpisodes:
         if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
             new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
         memory, invariants = {**parameters, **task.initial_memory(new)}, task.invariants(new)
-        if not self.started:
-            if not np.array_equal(rows, self._all):
-                raise RuntimeError("the first reset must reset every sub-env")
+        if not self.started and not np.array_equal(rows, self._all):
+            raise RuntimeError("the first reset must reset every sub-env")
+        everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
+        if everything:
+            self.compiled = task.compiled_step() if fast_path.ENABLED else None
+            self._output = None
+        if everything and self.compiled is not None:
+            compiled = self.compiled
+            self.states = new
+            self._packed_memory = compiled.pack_memory({k: self._rows(v) for k, v in memory.items()})
+            self._packed_start = compiled.pack_start({k: self._rows(v) for k, v in invariants.items()})
+            self.memory, self.start_invariants = compiled.memory_views(self._packed_memory), compiled.start_views(self._packed_start)
+            self.started = True
+        elif self.compiled is not None:  # in place: self.memory and self.start_invariants are views
+            self.states[rows] = new
+            self._packed_memory[rows] = self.compiled.pack_memory({k: np.broadcast_to(v, (rows.size,)) for k, v in memory.items()})
+            self._packed_start[rows] = self.compiled.pack_start(invariants)
+        elif everything or not self.started:
             self.states = new
             self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}
             self.start_invariants = {k: self._rows(v, copy=True) for k, v in invariants.items()}
@@ -123,6 +146,7 @@ class BatchedEpisodes:
             for k, v in invariants.items():
                 self.start_invariants[k][rows] = v
         self.elapsed[rows] = 0
+        self._fresh[rows] = True
 
     # ----- step ----------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
@@ -140,7 +164,10 @@ class BatchedEpisodes:
         truncated, numerical_error, terms)``; the states and memory are updated in place."""
         if not self.started:
             raise RuntimeError("call reset() before step()")
-        self.states, self.memory, reward, terminated, bad, terms = self.task.transition(self.states, self.memory, actions)
+        if self.compiled is not None:
+            reward, terminated, bad, terms = self._step_compiled(actions)
+        else:
+            self.states, self.memory, reward, terminated, bad, terms = self.task.transition(self.states, self.memory, actions)
         self.elapsed += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
@@ -148,9 +175,26 @@ class BatchedEpisodes:
             truncated = self.elapsed >= self.max_episode_steps
         return self._rows(reward).astype(np.float64), self._rows(terminated).astype(bool), truncated, self._rows(bad).astype(bool), terms
 
+    def _step_compiled(self, actions: np.ndarray):
+        compiled = self.compiled
+        out = np.empty((compiled.width, self.num_envs))
+        compiled.kernel(self.states, self._packed_memory, self._packed_start, actions, compiled.parameters, out)
+        reward, terminated, bad, terms, info, observations = compiled.batched(out)
+        self._output = (terms, info, observations)
+        self._fresh[:] = False
+        return reward, terminated, bad, terms
+
     def observations(self) -> np.ndarray:
-        self.task.use_episode(self.memory)
-        return self.task._observation(self.states)
+        """The observations of every row: the compiled step's, or the hooks' for rows reset since."""
+        if self._output is None or self._fresh.all():
+            self.task.use_episode(self.memory)
+            return self.task._observation(self.states)
+        observations = self._output[2].copy()
+        fresh = np.flatnonzero(self._fresh)
+        if fresh.size:
+            self.task.use_episode({k: v[fresh] for k, v in self.memory.items()})
+            observations[fresh] = self.task._observation(self.states[fresh])
+        return observations
 
     def row_memory(self, row: int) -> dict[str, np.ndarray]:
         """The memory of one row (e.g. to draw that sub-env with its own episode parameters)."""
@@ -167,14 +211,28 @@ class BatchedEpisodes:
         return out
 
     def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first."""
+        """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first.
+
+        After a compiled step, with that step's ``terms``, every row's info is the kernel's but for
+        rows reset since (the hooks', at their new state)."""
+        if rows is None and self._output is not None and terms is self._output[0] and not self._fresh.all():
+            info = {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **self._output[1]}
+            fresh = np.flatnonzero(self._fresh)
+            if fresh.size:
+                for k, v in self.info({}, terminated[fresh], numerical_error[fresh], rows=fresh).items():
+                    if k in info and not k.startswith("reward_"):
+                        info[k] = info[k].copy()
+                        info[k][fresh] = v
+            return info
         if rows is None:
             info = self.task.batched_info(self.states, self.memory, self.start_invariants, terms, terminated, numerical_error)
-            return {k: self._rows(v) for k, v in info.items()}
-        memory = {k: v[rows] for k, v in self.memory.items()}
-        start = {k: v[rows] for k, v in self.start_invariants.items()}
-        info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
-        return {k: self._rows(v, n=rows.size) for k, v in info.items()}
+            info = {k: self._rows(v) for k, v in info.items()}
+        else:
+            memory = {k: v[rows] for k, v in self.memory.items()}
+            start = {k: v[rows] for k, v in self.start_invariants.items()}
+            info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
+            info = {k: self._rows(v, n=rows.size) for k, v in info.items()}
+        return info if self.compiled is None else self.compiled.typed(info)
 
     def _rows(self, value, copy: bool = False, n: int | None = None) -> np.ndarray:
         """A hook's value as an array with the batch axis (of ``n`` rows, default all) first."""

@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import mech_envs
+from mech_envs import fast
 
 IDS = mech_envs.ENV_IDS
 
@@ -128,6 +129,8 @@ def test_bad_parameters_raise(env_id, kwargs, name):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_numerical_trouble_terminates_without_nan(env_id, monkeypatch):
+    """The hooks' path (a compiled step runs the system's kernel itself: tests/test_fast.py holds it to this)."""
+    monkeypatch.setattr(fast, "ENABLED", False)
     env = gym.make(env_id)
     obs0, _ = env.reset(seed=0)
     system = env.unwrapped.system

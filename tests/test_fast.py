@@ -255,3 +255,92 @@ def test_conic_about_a_body_matches_reference(monkeypatch):
             for key in reference:
                 assert np.shape(fast_out[key]) == np.shape(reference[key])
                 np.testing.assert_allclose(fast_out[key], reference[key], rtol=1e-12, atol=1e-12, err_msg=key)
+
+
+# ----- the tasks' compiled steps (mech_envs/envs/compiled.py) against their hooks ------------------
+def _doomed(env, state):
+    """A state whose next step is numerically bad on both paths (non-finite, or too coarse an RK4 step)."""
+    from mech_envs.systems.rigid_body import RigidBody
+
+    state = state.copy()
+    if isinstance(env.system, RigidBody):  # spinning 5 rad a substep, ten times the limit
+        state[4:] *= 5.0 / (env.dt / env.substeps) / np.linalg.norm(state[4:])
+        return state
+    raise NotImplementedError(type(env.system).__name__)
+
+
+def _rollout(env_id, seed, enabled, monkeypatch, start=None, steps=300):
+    with monkeypatch.context() as m:
+        m.setattr(fast, "ENABLED", enabled)
+        env = gym.make(env_id)
+        rng = np.random.default_rng(seed)
+        obs, info = env.reset(seed=seed, options=None if start is None else {"state": start})
+        assert (env.unwrapped._compiled is not None) == (enabled and env.unwrapped.compiled_step() is not None)
+        record = [(obs, 0.0, False, info)]
+        for _ in range(steps):
+            obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.3, 1.3, env.action_space.shape))
+            record.append((obs, reward, terminated, info))
+            if terminated or truncated:
+                break
+    return record, env.unwrapped
+
+
+def _assert_same_steps(fast_record, reference_record):
+    assert len(fast_record) == len(reference_record)
+    for (o, r, t, i), (o_ref, r_ref, t_ref, i_ref) in zip(fast_record, reference_record):
+        assert o.dtype == o_ref.dtype == np.float32 and t == t_ref and type(r) is type(r_ref)
+        np.testing.assert_allclose(o, o_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-12)
+        assert list(i) == list(i_ref)  # the same keys in the same order
+        for key in i_ref:
+            assert type(i[key]) is type(i_ref[key]), key
+            np.testing.assert_allclose(i[key], i_ref[key], rtol=1e-12, atol=1e-12, err_msg=key)
+
+
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_compiled_step_matches_the_hooks(env_id, monkeypatch):
+    """Whole episodes (random actions, some outside [-1, 1]) through both paths: observations, rewards,
+    flags and every info value to 1e-12, the same info keys in the same order and of the same types."""
+    if gym.make(env_id).unwrapped.compiled_step() is None:
+        pytest.skip("no compiled step")
+    for seed in range(3):
+        fast_record, _ = _rollout(env_id, seed, True, monkeypatch)
+        reference_record, _ = _rollout(env_id, seed, False, monkeypatch)
+        _assert_same_steps(fast_record, reference_record)
+
+
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_compiled_step_keeps_the_last_good_state(env_id, monkeypatch):
+    """A numerically bad step on both paths: terminated, numerical_error, reward 0, the state kept."""
+    env = gym.make(env_id).unwrapped
+    if env.compiled_step() is None:
+        pytest.skip("no compiled step")
+    env.reset(seed=0)
+    start = _doomed(env, env.state)
+    fast_record, fast_env = _rollout(env_id, 0, True, monkeypatch, start=start, steps=1)
+    reference_record, _ = _rollout(env_id, 0, False, monkeypatch, start=start, steps=1)
+    _, reward, terminated, info = fast_record[-1]
+    assert terminated and info["numerical_error"] is True and reward == 0.0
+    np.testing.assert_array_equal(fast_env.state, start)
+    np.testing.assert_array_equal(fast_record[-1][0], fast_record[0][0])
+    _assert_same_steps(fast_record, reference_record)
+
+
+def test_compiled_step_refuses_non_finite_actions_without_stepping():
+    env = gym.make("mech_envs/IntermediateAxis-v0")
+    env.reset(seed=0)
+    before = env.unwrapped.state
+    with pytest.raises(ValueError, match="finite"):
+        env.step([0.0, np.nan, 0.0])
+    np.testing.assert_array_equal(env.unwrapped.state, before)
+
+
+def test_a_subclass_with_its_own_hooks_gets_no_compiled_step():
+    from mech_envs.envs.rigid_body import IntermediateAxisEnv
+
+    class Louder(IntermediateAxisEnv):
+        def reward(self, previous, state, action):
+            reward, terms = super().reward(previous, state, action)
+            return 2 * reward, terms
+
+    assert IntermediateAxisEnv().compiled_step() is not None and Louder().compiled_step() is None

@@ -6,6 +6,7 @@ import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import mech_envs
+from mech_envs import fast
 import mech_envs.envs.rigid_body
 from mech_envs.vector import MechVectorEnv
 
@@ -112,6 +113,8 @@ def test_vector_bad_actions_raise(env_id):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_vector_numerical_trouble_is_per_row(env_id, monkeypatch):
+    """The hooks' path, as in tests/test_envs.py; a compiled step's bad rows are tested in tests/test_fast.py."""
+    monkeypatch.setattr(fast, "ENABLED", False)
     envs = gym.make_vec(env_id, num_envs=3)
     obs0, _ = envs.reset(seed=0)
     system = envs.system

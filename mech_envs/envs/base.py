@@ -14,6 +14,8 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import arrays, validation
+from mech_envs import fast as fast_path
+from mech_envs.envs.compiled import CompiledStep
 from mech_envs.systems.base import System, relative_drift
 
 
@@ -44,6 +46,7 @@ class MechEnv(gym.Env):
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
         self._derived: list[tuple[tuple, dict[str, np.ndarray]]] = []  # MechEnv.derived's memo
+        self._compiled: CompiledStep | None = None  # the compiled step chosen at reset, if any
 
     # ----- task hooks ---------------------------------------------------------------------
     @property
@@ -133,6 +136,22 @@ class MechEnv(gym.Env):
         """An ``(H, W, 3) uint8`` picture of a state."""
         raise NotImplementedError
 
+    def compiled_step(self) -> CompiledStep | None:
+        """The fast path of the whole step — control, integration, reward, memory, termination,
+        observation and info — as one compiled call (:mod:`mech_envs.envs.compiled`), built from the
+        task's current parameters; None (the default) runs the hooks above.  The single env asks for
+        it at every reset, the vector envs at every reset of all rows; the hooks are its reference."""
+        return None
+
+    #: the hooks a compiled step stands for: a subclass that overrides any of them gets the hooks, not
+    #: its parent's kernel (see :meth:`hooks_as_in`)
+    compiled_hooks = ("control", "reward", "record_action", "update_memory", "initial_memory", "is_terminal", "numerically_bad",
+                      "invariants", "observe", "task_info", "use_episode", "transition", "batched_info", "_observation")
+
+    def hooks_as_in(self, cls: type) -> bool:
+        """Whether this env runs ``cls``'s hooks: the condition for using ``cls``'s compiled step."""
+        return all(getattr(type(self), name) is getattr(cls, name) for name in self.compiled_hooks)
+
     def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
         """``compute(state)``, computed once per state: for a quantity that several hooks of one
         transition need (``reward``, ``is_terminal``, ``task_info`` and ``observe`` all see the new
@@ -187,11 +206,21 @@ class MechEnv(gym.Env):
         self.use_episode(self._memory)
         if self.render_mode == "human":
             self.render()
-        return self._observation(self._state), self._info(self._state, {}, False)
+        out = self._observation(self._state), self._info(self._state, {}, False)
+        self._compiled = self.compiled_step() if fast_path.ENABLED else None
+        if self._compiled is not None:  # the kernel steps these arrays in place, as one-row batches
+            compiled = self._compiled
+            self._state = np.array(self._state)
+            self._memory_rows = compiled.pack_memory(self._memory).reshape(1, -1)
+            self._start_rows = compiled.pack_start(self._start_invariants).reshape(1, -1)
+            self._memory, self._start_invariants = compiled.memory_views(self._memory_rows[0]), compiled.start_views(self._start_rows[0])
+        return out
 
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
+        if self._compiled is not None:
+            return self._step_compiled(action)
         action = self.check_action(action)
         state, memory, reward, terminated, bad, terms = self.transition(self._state, self._memory, action)
         self._state, self._memory = state, memory
@@ -200,6 +229,20 @@ class MechEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self._observation(state), float(reward), bool(terminated), False, self._info(state, terms, terminated)
+
+    def _step_compiled(self, action):
+        """:meth:`step` through the task's compiled step: the same results as the hooks (to ~1e-15)."""
+        compiled = self._compiled
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            a = self._shaped_action(a)
+        out = np.empty((compiled.width, 1))
+        if compiled.kernel(self._state.reshape(1, -1), self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
+            raise ValueError(f"action must be finite, got {a}")
+        observation, reward, terminated, info = compiled.single(out)
+        if self.render_mode == "human":
+            self.render()
+        return observation, reward, terminated, False, info
 
     # ----- the batched step core, shared with mech_envs.vector and mech_envs.sb3 --------------
     def transition(self, state: np.ndarray, memory: dict[str, np.ndarray], action: np.ndarray):
@@ -241,13 +284,16 @@ class MechEnv(gym.Env):
 
     def check_action(self, action) -> np.ndarray:
         """The action as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
-            raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
-        a = a.reshape(self.action_space.shape)
+        a = self._shaped_action(np.asarray(action, dtype=np.float64))
         if not np.isfinite(a).all():  # the array methods: a third of np.all's and np.clip's call overhead
             raise ValueError(f"action must be finite, got {a}")
         return a.clip(-1.0, 1.0)
+
+    def _shaped_action(self, a: np.ndarray) -> np.ndarray:
+        """``a`` with the action space's shape (a scalar or flat array of the right size is reshaped)."""
+        if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
+            raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
+        return a.reshape(self.action_space.shape)
 
     def _observation(self, state: np.ndarray) -> np.ndarray:
         low, high = self._observation_bounds()

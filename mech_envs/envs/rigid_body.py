@@ -10,7 +10,9 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import arrays, rotations, validation
+from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
+from mech_envs.envs.compiled import CompiledStep
 from mech_envs.render.rigid_body import draw_box_body, draw_top
 from mech_envs.systems.rigid_body import RigidBody
 
@@ -181,6 +183,21 @@ class IntermediateAxisEnv(_RigidBodyTask):
         info = super().task_info(state, memory, terminated)
         info.update(spin_angle=memory["spin_angle"], is_success=(memory["worst_angle"] <= self.success_angle) & ~terminated)
         return info
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.hooks_as_in(IntermediateAxisEnv):
+            return None
+        from mech_envs.envs import rigid_body_fast
+
+        i1, i2, i3 = self.system.inertia
+        return CompiledStep(
+            rigid_body_fast.intermediate_axis_step,
+            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.max_angle, self.min_spin, self.success_angle,
+             self.action_cost, self.observation_bound],
+            memory=("worst_angle", "spin_angle"), start=(("energy", 1), ("angular_momentum", 3)), terms=("alignment", "action"),
+            info=(("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float),
+                  ("spin_angle", 1, float), ("is_success", 1, bool)),
+            observation_dim=3)
 
 
 class NutationDampingEnv(_RigidBodyTask):

@@ -1,0 +1,153 @@
+"""A task's whole control step as one compiled call: the fast path of the task layer.
+
+Why: with the physics compiled (:mod:`mech_envs.fast`), a single env's step was still 60-270 µs,
+of which the RK4 substeps were 5-7 µs; the rest was numpy's per-call overhead in the task hooks
+(``control``, ``reward``, ``is_terminal``, ``observe``, ``task_info``, the invariants and their
+drift: dozens of small-array calls a step), against ~6 µs for CartPole's whole step.  A task that
+has a compiled step runs all of that in one numba call per step, for one env or a batch.
+
+The numpy hooks stay the reference implementation: tests/test_fast.py steps every id through both
+paths with the same seeds and actions and holds observations, rewards, flags and every info value
+to 1e-12.  Without numba (or with ``MECH_ENVS_FAST=0``) the hooks run as before.
+
+A kernel's contract (``kernel(states, memory, start, actions, parameters, out) -> int``):
+
+* ``states`` (B, n), ``memory`` (B, k) and ``start`` (B, s) are float64 rows: the physical states,
+  the episode memory packed in the order of :attr:`CompiledStep.memory`, and the invariants at
+  reset packed as :attr:`CompiledStep.start` (name, width) says; ``actions`` (B, m) unclipped.
+* If any action is not finite it returns the number of such rows and changes nothing.
+* Otherwise it clips the actions to [-1, 1], steps ``states`` and ``memory`` in place — a row whose
+  step is numerically bad keeps both, as :meth:`MechEnv.transition` does — and writes ``out``
+  (j, B): row 0 the reward (0 on a bad row), 1 terminated, 2 numerical_error, then the reward terms
+  (:attr:`CompiledStep.terms`), then the info entries (:attr:`CompiledStep.info`: name, width,
+  type, in the order :meth:`MechEnv.batched_info` gives them), then the observation, clipped to
+  the observation space (cast to float32 by the caller).  It returns 0.
+
+The memory is packed as float64 for the kernel; a task's memory of bools or counts is kept as
+their float values (exact), and the info entries name the type each value is reported as.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mech_envs.fast import inline
+
+_KINDS = {float: float, bool: bool, int: int}
+
+
+class CompiledStep:
+    """A task's compiled step and the layout of its arrays (see the module docstring)."""
+
+    def __init__(self, kernel, parameters, *, memory, start, terms, info, observation_dim: int):
+        self.kernel = kernel
+        self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)
+        self.memory = tuple(memory)
+        self.start = tuple((name, int(width)) for name, width in start)
+        self.terms = tuple(terms)
+        self.info = tuple((name, int(width), kind) for name, width, kind in info)
+        row = 3 + len(self.terms)
+        self._info_rows = []
+        for name, width, kind in self.info:
+            if kind not in _KINDS:
+                raise ValueError(f"info entry {name!r}: type must be float, bool or int, got {kind!r}")
+            self._info_rows.append((name, row, width, kind))
+            row += width
+        self.observation_rows = slice(row, row + int(observation_dim))
+        self.width = row + int(observation_dim)
+        self._start_columns, column = [], 0
+        for name, width in self.start:
+            self._start_columns.append((name, column, width))
+            column += width
+        self.start_width = column
+
+    # ----- packing the episode bookkeeping --------------------------------------------------
+    def pack_memory(self, memory: dict[str, np.ndarray]) -> np.ndarray:
+        """The memory dict (values (...,)) as float64 (..., k)."""
+        return np.stack([np.asarray(memory[name], dtype=np.float64) for name in self.memory], axis=-1)
+
+    def memory_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
+        """Views of the packed memory (..., k) by name, (...,) each: they follow the kernel's updates."""
+        return {name: packed[..., i] for i, name in enumerate(self.memory)}
+
+    def pack_start(self, invariants: dict[str, np.ndarray]) -> np.ndarray:
+        """The invariants at reset as float64 (..., s)."""
+        parts = [np.asarray(invariants[name], dtype=np.float64) for name, _ in self.start]
+        lead = np.shape(parts[0])[: np.ndim(parts[0]) - (self.start[0][1] > 1)]
+        return np.concatenate([p.reshape(lead + (width,)) for p, (_, width) in zip(parts, self.start)], axis=-1)
+
+    def start_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
+        """Views of the packed invariants (..., s) by name: (...,) or (..., width)."""
+        return {name: packed[..., c] if width == 1 else packed[..., c:c + width] for name, c, width in self._start_columns}
+
+    def typed(self, info: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Info from the hooks over packed (float) memory, with each entry of :attr:`info` as the type
+        it names (the hooks pass a memory bool or count through as the memory holds it)."""
+        for name, _, width, kind in self._info_rows:
+            if kind is not float and name in info:
+                info[name] = np.asarray(info[name]).astype(np.int64 if kind is int else bool)
+        return info
+
+    # ----- reading a kernel's output ----------------------------------------------------------
+    def single(self, out: np.ndarray):
+        """``(observation, reward, terminated, info)`` of a one-row output (j, 1), as MechEnv.step returns them."""
+        values = out.ravel().tolist()
+        bad = values[2] != 0.0
+        info = {"numerical_error": bad}
+        if not bad:  # a failed step has no reward terms
+            for i, name in enumerate(self.terms):
+                info["reward_" + name] = values[3 + i]
+        for name, row, width, kind in self._info_rows:
+            info[name] = kind(values[row]) if width == 1 else out[row:row + width, 0].copy()
+        return out[self.observation_rows, 0].astype(np.float32), values[0], values[1] != 0.0, info
+
+    def batched(self, out: np.ndarray):
+        """``(reward, terminated, numerical_error, terms, info, observations)`` of an output (j, B),
+        batch axis first; ``info`` without ``numerical_error`` and the reward terms."""
+        terms = {name: out[3 + i] for i, name in enumerate(self.terms)}
+        info = {}
+        for name, row, width, kind in self._info_rows:
+            if width > 1:
+                info[name] = np.ascontiguousarray(out[row:row + width].T)
+            elif kind is bool:
+                info[name] = out[row] != 0.0
+            elif kind is int:
+                info[name] = out[row].astype(np.int64)
+            else:
+                info[name] = out[row]
+        observations = np.ascontiguousarray(out[self.observation_rows].T, dtype=np.float32)
+        return out[0], out[1] != 0.0, out[2] != 0.0, terms, info, observations
+
+
+# ----- pieces every kernel uses (compiled into it) ----------------------------------------------
+@inline
+def nonfinite_rows(actions) -> int:
+    """How many rows of ``actions`` (B, m) hold a NaN or inf."""
+    count = 0
+    for r in range(actions.shape[0]):
+        for j in range(actions.shape[1]):
+            if not math.isfinite(actions[r, j]):
+                count += 1
+                break
+    return count
+
+
+@inline
+def clip(x, low, high):
+    """``x`` clipped to [low, high] (numpy's ``clip`` for a finite x)."""
+    return min(max(x, low), high)
+
+
+@inline
+def drift(now, start):
+    """:func:`~mech_envs.systems.base.relative_drift` of a scalar invariant."""
+    return abs(now - start) / max(abs(start), 1e-12)
+
+
+@inline
+def drift3(n1, n2, n3, s1, s2, s3):
+    """:func:`~mech_envs.systems.base.relative_drift` of a vector invariant (Euclidean norms)."""
+    d1, d2, d3 = n1 - s1, n2 - s2, n3 - s3
+    return abs(math.sqrt((d1 * d1 + d2 * d2) + d3 * d3)) / max(abs(math.sqrt((s1 * s1 + s2 * s2) + s3 * s3)), 1e-12)
