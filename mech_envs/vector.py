@@ -125,14 +125,14 @@ class BatchedEpisodes:
         if everything and self.compiled is not None:
             compiled = self.compiled
             self.states = new
-            self._packed_memory = compiled.pack_memory({k: self._rows(v) for k, v in memory.items()})
-            self._packed_start = compiled.pack_start({k: self._rows(v) for k, v in invariants.items()})
+            self._packed_memory = compiled.pack_memory(memory, rows.size)
+            self._packed_start = compiled.pack_start(invariants, rows.size)
             self.memory, self.start_invariants = compiled.memory_views(self._packed_memory), compiled.start_views(self._packed_start)
             self.started = True
         elif self.compiled is not None:  # in place: self.memory and self.start_invariants are views
             self.states[rows] = new
-            self._packed_memory[rows] = self.compiled.pack_memory({k: np.broadcast_to(v, (rows.size,)) for k, v in memory.items()})
-            self._packed_start[rows] = self.compiled.pack_start(invariants)
+            self._packed_memory[rows] = self.compiled.pack_memory(memory, rows.size)
+            self._packed_start[rows] = self.compiled.pack_start(invariants, rows.size)
         elif everything or not self.started:
             self.states = new
             self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}

@@ -211,8 +211,7 @@ class MechEnv(gym.Env):
         if self._compiled is not None:  # the kernel steps these arrays in place, as one-row batches
             compiled = self._compiled
             self._state = np.array(self._state)
-            self._memory_rows = compiled.pack_memory(self._memory).reshape(1, -1)
-            self._start_rows = compiled.pack_start(self._start_invariants).reshape(1, -1)
+            self._memory_rows, self._start_rows = compiled.pack_memory(self._memory, 1), compiled.pack_start(self._start_invariants, 1)
             self._memory, self._start_invariants = compiled.memory_views(self._memory_rows[0]), compiled.start_views(self._start_rows[0])
         return out
 

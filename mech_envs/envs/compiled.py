@@ -64,19 +64,23 @@ class CompiledStep:
         self.start_width = column
 
     # ----- packing the episode bookkeeping --------------------------------------------------
-    def pack_memory(self, memory: dict[str, np.ndarray]) -> np.ndarray:
-        """The memory dict (values (...,)) as float64 (..., k)."""
-        return np.stack([np.asarray(memory[name], dtype=np.float64) for name in self.memory], axis=-1)
+    def pack_memory(self, memory: dict[str, np.ndarray], count: int) -> np.ndarray:
+        """The memory dict of ``count`` rows (values (count,) or scalars) as float64 (count, k)."""
+        packed = np.empty((count, len(self.memory)))
+        for i, name in enumerate(self.memory):
+            packed[:, i] = memory[name]
+        return packed
 
     def memory_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
         """Views of the packed memory (..., k) by name, (...,) each: they follow the kernel's updates."""
         return {name: packed[..., i] for i, name in enumerate(self.memory)}
 
-    def pack_start(self, invariants: dict[str, np.ndarray]) -> np.ndarray:
-        """The invariants at reset as float64 (..., s)."""
-        parts = [np.asarray(invariants[name], dtype=np.float64) for name, _ in self.start]
-        lead = np.shape(parts[0])[: np.ndim(parts[0]) - (self.start[0][1] > 1)]
-        return np.concatenate([p.reshape(lead + (width,)) for p, (_, width) in zip(parts, self.start)], axis=-1)
+    def pack_start(self, invariants: dict[str, np.ndarray], count: int) -> np.ndarray:
+        """The invariants at reset of ``count`` rows as float64 (count, s)."""
+        packed = np.empty((count, self.start_width))
+        for name, c, width in self._start_columns:
+            packed[:, c:c + width] = np.reshape(invariants[name], (-1, width))
+        return packed
 
     def start_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
         """Views of the packed invariants (..., s) by name: (...,) or (..., width)."""

@@ -301,6 +301,20 @@ class NutationDampingEnv(_RigidBodyTask):
         info.update(transverse_rate=transverse, is_success=transverse <= self.success_rate * self.spin_rate)
         return info
 
+    def compiled_step(self):
+        if fast_path.numba is None or not self.hooks_as_in(NutationDampingEnv):
+            return None
+        from mech_envs.envs import rigid_body_fast
+
+        i1, i2, i3 = self.system.inertia
+        return CompiledStep(
+            rigid_body_fast.nutation_damping_step,
+            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.action_cost, self.success_rate, self.observation_bound],
+            memory=(), start=(("energy", 1), ("angular_momentum", 3)), terms=("nutation", "action"),
+            info=(("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float),
+                  ("transverse_rate", 1, float), ("is_success", 1, bool)),
+            observation_dim=3)
+
 
 def euler_quaternion(phi, theta, psi) -> np.ndarray:
     """Quaternion of the z-x-z Euler angles (φ about z, θ about the line of nodes, ψ about axis 3):
@@ -494,6 +508,22 @@ class HeavyTopEnv(MechEnv):
         success = (np.abs(theta - self.target_inclination) < np.radians(2.0)) & (np.hypot(o[..., 1], o[..., 2]) < 0.15)
         # the energy, L_z and w3 are in info as the invariants
         return {"inclination": theta, "is_success": success & ~terminated}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.system.symmetric or not self.hooks_as_in(HeavyTopEnv):
+            return None
+        from mech_envs.envs import rigid_body_fast
+
+        s = self.system
+        invariants = ("energy", "angular_momentum_z", "spin")
+        return CompiledStep(
+            rigid_body_fast.heavy_top_step,
+            [*s.inertia, s.mgR, self.max_torque, self.dt, self.substeps, self.target_inclination, self.theta_scale, self.rate_scale,
+             self.spin_rate, self.fall_inclination, self.action_cost, float(self.observation_space.high[0])],
+            memory=(), start=[(name, 1) for name in invariants], terms=("precession", "action"),
+            info=[(name, 1, float) for name in invariants] + [(f"{name}_drift", 1, float) for name in invariants]
+                 + [("inclination", 1, float), ("is_success", 1, bool)],
+            observation_dim=4)
 
     def render_frame(self, state):
         return draw_top(state, self.system.com_distance, radius=0.025, angular_momentum=self.system.angular_momentum(state))

@@ -124,11 +124,16 @@ def energy(qx, qy, w1, w2, w3, i1, i2, i3, mgr):
 
 
 @inline
-def angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
-    """``RigidBody.angular_momentum``: ``R(q) I w`` as ``rotations.rotate`` computes it (N·m·s)."""
-    v1, v2, v3 = i1 * w1, i2 * w2, i3 * w3
+def rotate(qw, qx, qy, qz, v1, v2, v3):
+    """``rotations.rotate``: the body vector v in the inertial frame, ``R(q) v``, in its order of operations."""
     t1, t2, t3 = 2.0 * (qy * v3 - qz * v2), 2.0 * (qz * v1 - qx * v3), 2.0 * (qx * v2 - qy * v1)
     return (v1 + qw * t1) + (qy * t3 - qz * t2), (v2 + qw * t2) + (qz * t1 - qx * t3), (v3 + qw * t3) + (qx * t2 - qy * t1)
+
+
+@inline
+def angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
+    """``RigidBody.angular_momentum``: ``R(q) I w`` (N·m·s)."""
+    return rotate(qw, qx, qy, qz, i1 * w1, i2 * w2, i3 * w3)
 
 
 @inline
