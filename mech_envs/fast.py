@@ -27,6 +27,8 @@ everywhere; without numba installed the reference path is used.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import os
 
 import numpy as np
@@ -58,6 +60,18 @@ def njit(function):
     if numba is None:
         return function
     return numba.njit(cache=True, nogil=True, error_model="numpy")(function)
+
+
+def stamp(*sources) -> int:
+    """A hash of the source text of functions or modules, as a cache key for kernels that compile in
+    code from other files.  numba's disk cache checks only the source file of the function it
+    compiled, not the files of the functions it inlines or calls: after an edit of those it would load
+    a kernel with the old code.  A kernel that closes over this stamp is keyed on it too (numba keys
+    its cache on a closure's cell contents, ``numba.core.caching._CacheImpl._index_key``).  (Not
+    ``marshal.dumps`` of code objects: their bytes depend on reference counts, so the key changed
+    between calls and processes.)"""
+    digest = hashlib.sha256("\n".join(inspect.getsource(s) for s in sources).encode()).digest()
+    return int.from_bytes(digest[:7], "little")
 
 
 def inline(function):

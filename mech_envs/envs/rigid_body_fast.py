@@ -12,8 +12,10 @@ import math
 
 import numpy as np
 
+from mech_envs import fast
+from mech_envs.envs import compiled
 from mech_envs.envs.compiled import clip, drift, drift3, nonfinite_rows
-from mech_envs.fast import inline, njit
+from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import rigid_body_fast as body
 
 MAX_TURN_PER_SUBSTEP = 0.5  # envs.rigid_body.MAX_TURN_PER_SUBSTEP (tests/test_fast.py checks they agree)
@@ -54,72 +56,6 @@ def spin_angle(along, norm):
     return math.acos(clip(cos, -1.0, 1.0))
 
 
-@njit
-def intermediate_axis_step(states, memory, start, actions, p, out):
-    """IntermediateAxisEnv's step.  p: I1, I2, I3, max_torque, dt, substeps, spin_rate, max_angle,
-    min_spin, success_angle, action_cost, observation bound.  memory: worst_angle, spin_angle;
-    start: energy, angular momentum (3)."""
-    bad_actions = nonfinite_rows(actions)
-    if bad_actions:
-        return bad_actions
-    i1, i2, i3, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], int(p[5])
-    spin_rate, max_angle, min_spin, success_angle, action_cost, bound = p[6], p[7], p[8], p[9], p[10], p[11]
-    x, a = columns(states, actions)
-    body._body_torque(x, a * max_torque, i1, i2, i3, 0.0, dt, substeps)
-    h = dt / substeps
-    for r in range(states.shape[0]):
-        bad = accept(states, x, r, h)
-        qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
-        norm = math.sqrt((w1 * w1 + w2 * w2) + w3 * w3)
-        angle = spin_angle(w2, norm)
-        if not bad:
-            memory[r, 0] = max(memory[r, 0], angle)
-            memory[r, 1] = angle
-        alignment = 1.0 - angle / max_angle
-        effort = -action_cost * ((a[0, r] * a[0, r] + a[1, r] * a[1, r]) + a[2, r] * a[2, r])
-        terminated = bad or memory[r, 1] > max_angle or norm < min_spin * spin_rate
-        energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, 0.0)
-        l1, l2, l3 = body.angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
-        out[0, r] = 0.0 if bad else alignment + effort
-        out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad, alignment, effort
-        out[5, r], out[6, r], out[7, r], out[8, r] = energy, l1, l2, l3
-        out[9, r], out[10, r] = drift(energy, start[r, 0]), drift3(l1, l2, l3, start[r, 1], start[r, 2], start[r, 3])
-        out[11, r], out[12, r] = memory[r, 1], memory[r, 0] <= success_angle and not terminated
-        out[13, r], out[14, r], out[15, r] = clip(w1 / spin_rate, -bound, bound), clip(w2 / spin_rate, -bound, bound), clip(w3 / spin_rate, -bound, bound)
-    return 0
-
-
-@njit
-def nutation_damping_step(states, memory, start, actions, p, out):
-    """NutationDampingEnv's step.  p: I1, I2, I3, max_torque, dt, substeps, spin_rate, action_cost,
-    success_rate, observation bound.  No memory; start: energy, angular momentum (3)."""
-    bad_actions = nonfinite_rows(actions)
-    if bad_actions:
-        return bad_actions
-    i1, i2, i3, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], int(p[5])
-    spin_rate, action_cost, success_rate, bound = p[6], p[7], p[8], p[9]
-    x, a = columns(states, actions)
-    u = np.zeros((3, states.shape[0]))
-    u[0] = a[0] * max_torque  # the thruster pair on body axis 1
-    body._body_torque(x, u, i1, i2, i3, 0.0, dt, substeps)
-    h = dt / substeps
-    for r in range(states.shape[0]):
-        bad = accept(states, x, r, h)
-        qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
-        nutation = -(w1 * w1 + w2 * w2) / (spin_rate * spin_rate)
-        effort = -action_cost * (a[0, r] * a[0, r])
-        energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, 0.0)
-        l1, l2, l3 = body.angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
-        transverse = math.hypot(w1, w2)
-        out[0, r] = 0.0 if bad else nutation + effort
-        out[1, r], out[2, r], out[3, r], out[4, r] = bad, bad, nutation, effort
-        out[5, r], out[6, r], out[7, r], out[8, r] = energy, l1, l2, l3
-        out[9, r], out[10, r] = drift(energy, start[r, 0]), drift3(l1, l2, l3, start[r, 1], start[r, 2], start[r, 3])
-        out[11, r], out[12, r] = transverse, transverse <= success_rate * spin_rate and not bad
-        out[13, r], out[14, r], out[15, r] = clip(w1 / spin_rate, -bound, bound), clip(w2 / spin_rate, -bound, bound), clip(w3 / spin_rate, -bound, bound)
-    return 0
-
-
 @inline
 def nodal_frame(qw, qx, qy, qz):
     """``HeavyTopEnv.nodal_frame``: inclination θ and the unit vectors ê_θ, ê_φ of the symmetry axis."""
@@ -144,45 +80,118 @@ def steady_precession_rate(w3, theta, i1, i3, mgr):
     return 2.0 * mgr / denominator if denominator > 0.0 else 0.0
 
 
-@njit
-def heavy_top_step(states, memory, start, actions, p, out):
-    """HeavyTopEnv's step.  p: I1, I2, I3, M g R, max_torque, dt, substeps, target inclination,
-    θ scale, rate scale, spin_rate, fall inclination, action_cost, observation bound.  No memory;
-    start: energy, L_z, spin (with ``symmetric``: p[14])."""
-    bad_actions = nonfinite_rows(actions)
-    if bad_actions:
-        return bad_actions
-    i1, i2, i3, mgr, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], int(p[6])
-    target, theta_scale, rate_scale, spin_rate, fall, action_cost, bound = p[7], p[8], p[9], p[10], p[11], p[12], p[13]
-    x, a = columns(states, actions)
-    u = np.empty((3, states.shape[0]))
-    for r in range(states.shape[0]):  # the torque in the nodal frame of the step's start
-        _, t1, t2, t3, f1, f2 = nodal_frame(states[r, 0], states[r, 1], states[r, 2], states[r, 3])
-        a0, a1 = a[0, r], a[1, r]
-        u[0, r], u[1, r], u[2, r] = max_torque * (a0 * t1 + a1 * f1), max_torque * (a0 * t2 + a1 * f2), max_torque * (a0 * t3 + a1 * 0.0)
-    body._inertial_torque_gravity(x, u, i1, i2, i3, mgr, dt, substeps)
-    h = dt / substeps
-    mean_i1 = 0.5 * (i1 + i2)
-    for r in range(states.shape[0]):
-        bad = accept(states, x, r, h)
-        qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
-        theta, t1, t2, t3, f1, f2 = nodal_frame(qw, qx, qy, qz)
-        r1, r2, r3 = body.rotate(qw, qx, qy, qz, w2, -w1, 0.0)  # ė3 = R (w x ê3)
-        phi_star = steady_precession_rate(w3, target, mean_i1, i3, mgr)
-        o0 = (theta - target) / theta_scale
-        o1 = ((r1 * t1 + r2 * t2) + r3 * t3) / rate_scale
-        o2 = (((r1 * f1 + r2 * f2) + r3 * 0.0) - phi_star * math.sin(theta)) / rate_scale
-        o3 = w3 / spin_rate - 1.0
-        closeness = math.exp(-((o0 * o0 + o1 * o1) + o2 * o2))
-        effort = -action_cost * (a[0, r] * a[0, r] + a[1, r] * a[1, r])
-        terminated = bad or theta > fall
-        energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, mgr)
-        lz = body.vertical_angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
-        success = abs(theta - target) < math.radians(2.0) and math.hypot(o1, o2) < 0.15 and not terminated
-        out[0, r] = 0.0 if bad else closeness + effort
-        out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad, closeness, effort
-        out[5, r], out[6, r], out[7, r] = energy, lz, w3
-        out[8, r], out[9, r], out[10, r] = drift(energy, start[r, 0]), drift(lz, start[r, 1]), drift(w3, start[r, 2])
-        out[11, r], out[12, r] = theta, success
-        out[13, r], out[14, r], out[15, r], out[16, r] = clip(o0, -bound, bound), clip(o1, -bound, bound), clip(o2, -bound, bound), clip(o3, -bound, bound)
-    return 0
+def _kernels(cache_key):
+    """The kernels, as closures over ``cache_key``: a :func:`mech_envs.fast.stamp` of the code they
+    compile in from other files (the system's RK4 and invariants, the shared pieces)."""
+
+    def intermediate_axis_step(states, memory, start, actions, p, out):
+        """IntermediateAxisEnv's step.  p: I1, I2, I3, max_torque, dt, substeps, spin_rate, max_angle,
+        min_spin, success_angle, action_cost, observation bound.  memory: worst_angle, spin_angle;
+        start: energy, angular momentum (3)."""
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        bad_actions = nonfinite_rows(actions)
+        if bad_actions:
+            return bad_actions
+        i1, i2, i3, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], int(p[5])
+        spin_rate, max_angle, min_spin, success_angle, action_cost, bound = p[6], p[7], p[8], p[9], p[10], p[11]
+        x, a = columns(states, actions)
+        body._body_torque(x, a * max_torque, i1, i2, i3, 0.0, dt, substeps)
+        h = dt / substeps
+        for r in range(states.shape[0]):
+            bad = accept(states, x, r, h)
+            qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
+            norm = math.sqrt((w1 * w1 + w2 * w2) + w3 * w3)
+            angle = spin_angle(w2, norm)
+            if not bad:
+                memory[r, 0] = max(memory[r, 0], angle)
+                memory[r, 1] = angle
+            alignment = 1.0 - angle / max_angle
+            effort = -action_cost * ((a[0, r] * a[0, r] + a[1, r] * a[1, r]) + a[2, r] * a[2, r])
+            terminated = bad or memory[r, 1] > max_angle or norm < min_spin * spin_rate
+            energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, 0.0)
+            l1, l2, l3 = body.angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
+            out[0, r] = 0.0 if bad else alignment + effort
+            out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad, alignment, effort
+            out[5, r], out[6, r], out[7, r], out[8, r] = energy, l1, l2, l3
+            out[9, r], out[10, r] = drift(energy, start[r, 0]), drift3(l1, l2, l3, start[r, 1], start[r, 2], start[r, 3])
+            out[11, r], out[12, r] = memory[r, 1], memory[r, 0] <= success_angle and not terminated
+            out[13, r], out[14, r], out[15, r] = clip(w1 / spin_rate, -bound, bound), clip(w2 / spin_rate, -bound, bound), clip(w3 / spin_rate, -bound, bound)
+        return 0
+
+    def nutation_damping_step(states, memory, start, actions, p, out):
+        """NutationDampingEnv's step.  p: I1, I2, I3, max_torque, dt, substeps, spin_rate, action_cost,
+        success_rate, observation bound.  No memory; start: energy, angular momentum (3)."""
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        bad_actions = nonfinite_rows(actions)
+        if bad_actions:
+            return bad_actions
+        i1, i2, i3, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], int(p[5])
+        spin_rate, action_cost, success_rate, bound = p[6], p[7], p[8], p[9]
+        x, a = columns(states, actions)
+        u = np.zeros((3, states.shape[0]))
+        u[0] = a[0] * max_torque  # the thruster pair on body axis 1
+        body._body_torque(x, u, i1, i2, i3, 0.0, dt, substeps)
+        h = dt / substeps
+        for r in range(states.shape[0]):
+            bad = accept(states, x, r, h)
+            qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
+            nutation = -(w1 * w1 + w2 * w2) / (spin_rate * spin_rate)
+            effort = -action_cost * (a[0, r] * a[0, r])
+            energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, 0.0)
+            l1, l2, l3 = body.angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
+            transverse = math.hypot(w1, w2)
+            out[0, r] = 0.0 if bad else nutation + effort
+            out[1, r], out[2, r], out[3, r], out[4, r] = bad, bad, nutation, effort
+            out[5, r], out[6, r], out[7, r], out[8, r] = energy, l1, l2, l3
+            out[9, r], out[10, r] = drift(energy, start[r, 0]), drift3(l1, l2, l3, start[r, 1], start[r, 2], start[r, 3])
+            out[11, r], out[12, r] = transverse, transverse <= success_rate * spin_rate and not bad
+            out[13, r], out[14, r], out[15, r] = clip(w1 / spin_rate, -bound, bound), clip(w2 / spin_rate, -bound, bound), clip(w3 / spin_rate, -bound, bound)
+        return 0
+
+    def heavy_top_step(states, memory, start, actions, p, out):
+        """HeavyTopEnv's step.  p: I1, I2, I3, M g R, max_torque, dt, substeps, target inclination,
+        θ scale, rate scale, spin_rate, fall inclination, action_cost, observation bound.  No memory;
+        start: energy, L_z, spin (with ``symmetric``: p[14])."""
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        bad_actions = nonfinite_rows(actions)
+        if bad_actions:
+            return bad_actions
+        i1, i2, i3, mgr, max_torque, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], int(p[6])
+        target, theta_scale, rate_scale, spin_rate, fall, action_cost, bound = p[7], p[8], p[9], p[10], p[11], p[12], p[13]
+        x, a = columns(states, actions)
+        u = np.empty((3, states.shape[0]))
+        for r in range(states.shape[0]):  # the torque in the nodal frame of the step's start
+            _, t1, t2, t3, f1, f2 = nodal_frame(states[r, 0], states[r, 1], states[r, 2], states[r, 3])
+            a0, a1 = a[0, r], a[1, r]
+            u[0, r], u[1, r], u[2, r] = max_torque * (a0 * t1 + a1 * f1), max_torque * (a0 * t2 + a1 * f2), max_torque * (a0 * t3 + a1 * 0.0)
+        body._inertial_torque_gravity(x, u, i1, i2, i3, mgr, dt, substeps)
+        h = dt / substeps
+        mean_i1 = 0.5 * (i1 + i2)
+        for r in range(states.shape[0]):
+            bad = accept(states, x, r, h)
+            qw, qx, qy, qz, w1, w2, w3 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5], states[r, 6]
+            theta, t1, t2, t3, f1, f2 = nodal_frame(qw, qx, qy, qz)
+            r1, r2, r3 = body.rotate(qw, qx, qy, qz, w2, -w1, 0.0)  # ė3 = R (w x ê3)
+            phi_star = steady_precession_rate(w3, target, mean_i1, i3, mgr)
+            o0 = (theta - target) / theta_scale
+            o1 = ((r1 * t1 + r2 * t2) + r3 * t3) / rate_scale
+            o2 = (((r1 * f1 + r2 * f2) + r3 * 0.0) - phi_star * math.sin(theta)) / rate_scale
+            o3 = w3 / spin_rate - 1.0
+            closeness = math.exp(-((o0 * o0 + o1 * o1) + o2 * o2))
+            effort = -action_cost * (a[0, r] * a[0, r] + a[1, r] * a[1, r])
+            terminated = bad or theta > fall
+            energy = body.energy(qx, qy, w1, w2, w3, i1, i2, i3, mgr)
+            lz = body.vertical_angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3)
+            success = abs(theta - target) < math.radians(2.0) and math.hypot(o1, o2) < 0.15 and not terminated
+            out[0, r] = 0.0 if bad else closeness + effort
+            out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad, closeness, effort
+            out[5, r], out[6, r], out[7, r] = energy, lz, w3
+            out[8, r], out[9, r], out[10, r] = drift(energy, start[r, 0]), drift(lz, start[r, 1]), drift(w3, start[r, 2])
+            out[11, r], out[12, r] = theta, success
+            out[13, r], out[14, r], out[15, r], out[16, r] = clip(o0, -bound, bound), clip(o1, -bound, bound), clip(o2, -bound, bound), clip(o3, -bound, bound)
+        return 0
+
+    return njit(intermediate_axis_step), njit(nutation_damping_step), njit(heavy_top_step)
+
+
+intermediate_axis_step, nutation_damping_step, heavy_top_step = _kernels(stamp(body, compiled, fast))

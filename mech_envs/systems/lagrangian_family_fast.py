@@ -11,29 +11,16 @@ tests/test_fast.py holds each kernel to ``integrate_reference`` at 1e-12.
 Layout as in :mod:`mech_envs.systems.rigid_body_fast`, for the same measured reason: the batch as
 components x rows, the row loop innermost and branch-free, so that LLVM vectorises across rows.
 
-numba's disk cache checks only the source file of the function it compiled, not the functions it
-inlined from other files: after an edit of the physics it would load a kernel with the old
-equations.  So each kernel is a closure over a hash of the bytecode of the functions it inlines;
-numba keys its cache on the closure's cell contents (``numba.core.caching._CacheImpl._index_key``),
-so an edit of the physics compiles anew.
+Each kernel is a closure over :func:`mech_envs.fast.stamp` of the functions it inlines, so that an
+edit of the physics compiles anew rather than loading a cached kernel with the old equations.
 """
 
 from __future__ import annotations
 
-import hashlib
-import inspect
-
 import numpy as np
 
-from mech_envs.fast import inline, njit
+from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import sliding_wedge, spherical_pendulum
-
-
-def _stamp(*functions) -> int:
-    """A hash of the functions' source text, as a cache key.  (Not ``marshal.dumps`` of their code:
-    its bytes depend on reference counts, so the key changed between calls and processes.)"""
-    digest = hashlib.sha256("\n".join(inspect.getsource(f) for f in functions).encode()).digest()
-    return int.from_bytes(digest[:7], "little")
 
 
 _wedge_rates = inline(sliding_wedge.rates)
@@ -41,10 +28,10 @@ _acceleration = inline(spherical_pendulum.acceleration)
 _onto_sphere = inline(spherical_pendulum.onto_sphere)
 
 
-def _wedge_kernel(stamp):
+def _wedge_kernel(cache_key):
     def rk4_wedge(x, u, g_sin, cos, dt, substeps):
         """``substeps`` RK4 steps over ``dt`` of the columns of ``x`` (4, B) in place, wedge accelerations ``u`` (1, B)."""
-        stamp  # noqa: B018  (a cell of this closure: numba's cache key, see the module docstring)
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see the module docstring)
         h = dt / substeps
         g = 0.5 * h
         s = h / 6.0
@@ -65,11 +52,11 @@ def _wedge_kernel(stamp):
     return njit(rk4_wedge)
 
 
-def _pendulum_kernel(stamp):
+def _pendulum_kernel(cache_key):
     def rk4_pendulum(x, u, mass, gravity, beta, length, dt, substeps):
         """``substeps`` RK4 steps over ``dt`` of the columns of ``x`` (6, B) in place, pivot torques ``u``
         (2, B), then the projection onto the sphere."""
-        stamp  # noqa: B018  (a cell of this closure: numba's cache key, see the module docstring)
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see the module docstring)
         h = dt / substeps
         g = 0.5 * h
         s = h / 6.0
@@ -98,8 +85,8 @@ def _pendulum_kernel(stamp):
     return njit(rk4_pendulum)
 
 
-_rk4_wedge = _wedge_kernel(_stamp(sliding_wedge.rates))
-_rk4_pendulum = _pendulum_kernel(_stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere))
+_rk4_wedge = _wedge_kernel(stamp(sliding_wedge.rates))
+_rk4_pendulum = _pendulum_kernel(stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere))
 
 
 def integrate_wedge(rows: np.ndarray, controls: np.ndarray, g_sin: float, cos: float, dt: float, substeps: int) -> np.ndarray:
