@@ -138,17 +138,27 @@ def test_lagrangian_family_kernel_matches_reference(name):
     np.testing.assert_array_equal(states, before)  # the kernel works on a private copy
 
 
+def _cells(kernel):
+    return [c.cell_contents for c in kernel.py_func.__closure__ if isinstance(c.cell_contents, int)]
+
+
 def test_lagrangian_family_kernels_are_keyed_on_the_physics():
     """The kernels inline the systems' component functions from other files, which numba's cache does
     not track: each kernel closes over a hash of those functions' code, and numba keys its cache on it."""
     from mech_envs.systems import lagrangian_family_fast as lff, sliding_wedge, spherical_pendulum
 
-    def cell(kernel):
-        return [c.cell_contents for c in kernel.py_func.__closure__ if isinstance(c.cell_contents, int)]
+    assert _cells(lff._rk4_wedge) == [fast.stamp(sliding_wedge.rates)]
+    assert _cells(lff._rk4_pendulum) == [fast.stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)]
+    assert fast.stamp(sliding_wedge.rates) != fast.stamp(spherical_pendulum.acceleration)
 
-    assert cell(lff._rk4_wedge) == [lff._stamp(sliding_wedge.rates)]
-    assert cell(lff._rk4_pendulum) == [lff._stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)]
-    assert lff._stamp(sliding_wedge.rates) != lff._stamp(spherical_pendulum.acceleration)
+
+def test_task_kernels_are_keyed_on_the_code_they_compile_in():
+    """The same for the tasks' compiled steps: keyed on the systems' kernels and the shared pieces."""
+    from mech_envs.envs import compiled, rigid_body_fast
+    from mech_envs.systems import rigid_body_fast as body
+
+    for kernel in (rigid_body_fast.intermediate_axis_step, rigid_body_fast.nutation_damping_step, rigid_body_fast.heavy_top_step):
+        assert _cells(kernel) == [fast.stamp(body, compiled, fast)]
 
 
 # ----- gravitation: TwoBody and NBody (mech_envs.systems.gravitation_fast) -----------------------
