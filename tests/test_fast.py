@@ -159,6 +159,11 @@ def test_task_kernels_are_keyed_on_the_code_they_compile_in():
 
     for kernel in (rigid_body_fast.intermediate_axis_step, rigid_body_fast.nutation_damping_step, rigid_body_fast.heavy_top_step):
         assert _cells(kernel) == [fast.stamp(body, compiled, fast)]
+    from mech_envs.envs import lagrangian_family_fast
+    from mech_envs.systems import lagrangian_family_fast as physics, sliding_wedge, spherical_pendulum
+
+    for kernel in (lagrangian_family_fast.sliding_wedge_step, lagrangian_family_fast.spherical_pendulum_step):
+        assert _cells(kernel) == [fast.stamp(physics, sliding_wedge, spherical_pendulum, compiled, fast)]
 
 
 # ----- gravitation: TwoBody and NBody (mech_envs.systems.gravitation_fast) -----------------------
@@ -270,13 +275,16 @@ def test_conic_about_a_body_matches_reference(monkeypatch):
 # ----- the tasks' compiled steps (mech_envs/envs/compiled.py) against their hooks ------------------
 def _doomed(env, state):
     """A state whose next step is numerically bad on both paths (non-finite, or too coarse an RK4 step)."""
-    from mech_envs.systems.rigid_body import RigidBody
-
     state = state.copy()
     if isinstance(env.system, RigidBody):  # spinning 5 rad a substep, ten times the limit
         state[4:] *= 5.0 / (env.dt / env.substeps) / np.linalg.norm(state[4:])
-        return state
-    raise NotImplementedError(type(env.system).__name__)
+    elif isinstance(env.system, SlidingWedge):  # the ball's speed overflows in the first substep
+        state[1] = 1e308
+    elif isinstance(env.system, SphericalPendulum):  # |v|² overflows
+        state[3:] *= 1e200 / np.linalg.norm(state[3:])
+    else:
+        raise NotImplementedError(type(env.system).__name__)
+    return state
 
 
 def _rollout(env_id, seed, enabled, monkeypatch, start=None, steps=300):
@@ -327,8 +335,9 @@ def test_compiled_step_keeps_the_last_good_state(env_id, monkeypatch):
         pytest.skip("no compiled step")
     env.reset(seed=0)
     start = _doomed(env, env.state)
-    fast_record, fast_env = _rollout(env_id, 0, True, monkeypatch, start=start, steps=1)
-    reference_record, _ = _rollout(env_id, 0, False, monkeypatch, start=start, steps=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # the reference's numpy warns of what the step then discards
+        fast_record, fast_env = _rollout(env_id, 0, True, monkeypatch, start=start, steps=1)
+        reference_record, _ = _rollout(env_id, 0, False, monkeypatch, start=start, steps=1)
     _, reward, terminated, info = fast_record[-1]
     assert terminated and info["numerical_error"] is True and reward == 0.0
     np.testing.assert_array_equal(fast_env.state, start)

@@ -139,6 +139,36 @@ def nonfinite_rows(actions) -> int:
 
 
 @inline
+def columns(states, actions):
+    """The states (B, n) as columns (n, B), the clipped actions (B, m) as columns (m, B)."""
+    x = np.empty((states.shape[1], states.shape[0]))
+    a = np.empty((actions.shape[1], actions.shape[0]))
+    for r in range(states.shape[0]):
+        for j in range(states.shape[1]):
+            x[j, r] = states[r, j]
+        for j in range(actions.shape[1]):
+            a[j, r] = clip(actions[r, j], -1.0, 1.0)
+    return x, a
+
+
+@inline
+def finite_column(x, r) -> bool:
+    """Whether column ``r`` of ``x`` (n, B) is finite (``arrays.all_finite`` of that state)."""
+    finite = True
+    for j in range(x.shape[0]):
+        finite = finite and math.isfinite(x[j, r])
+    return finite
+
+
+@inline
+def accept_column(states, x, r, bad):
+    """Row ``r`` of ``states`` becomes column ``r`` of the stepped ``x`` unless the step was bad."""
+    if not bad:
+        for j in range(x.shape[0]):
+            states[r, j] = x[j, r]
+
+
+@inline
 def clip(x, low, high):
     """``x`` clipped to [low, high] (numpy's ``clip`` for a finite x)."""
     return min(max(x, low), high)

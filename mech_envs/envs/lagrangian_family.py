@@ -12,7 +12,9 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import arrays, rotations, validation
+from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
+from mech_envs.envs.compiled import CompiledStep
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum, draw_wedge
 from mech_envs.systems.sliding_wedge import SlidingWedge
 from mech_envs.systems.spherical_pendulum import SphericalPendulum
@@ -133,6 +135,21 @@ class SlidingWedgeEnv(MechEnv):
         error = state[..., 0] - self.target
         held = (np.abs(error) < 0.05 * self.system.incline_length) & (np.abs(state[..., 1]) < 0.05 * self.velocity_scale)
         return {"position_error": error, "is_success": held & ~terminated}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.hooks_as_in(SlidingWedgeEnv):
+            return None
+        from mech_envs.envs import lagrangian_family_fast
+
+        s = self.system
+        return CompiledStep(
+            lagrangian_family_fast.sliding_wedge_step,
+            [self.max_accel, self.dt, self.substeps, s._g_sin, s._cos, np.sin(s.angle), s.incline_length, s.height, s.mass, s.gravity,
+             self.velocity_scale, self.action_cost, float(self.observation_space.high[0])],
+            memory=("target",), start=(("energy", 1), ("wedge_frame_energy", 1)), terms=("tracking", "action"),
+            info=(("energy", 1, float), ("wedge_frame_energy", 1, float), ("energy_drift", 1, float), ("wedge_frame_energy_drift", 1, float),
+                  ("position_error", 1, float), ("is_success", 1, bool)),
+            observation_dim=3)
 
     def render_frame(self, state):
         s = self.system
@@ -269,6 +286,21 @@ class SphericalPendulumEnv(MechEnv):
         rate = arrays.norm(self._of("angular_velocity", state))
         return {"tilt": tilt, "constraint_error": self._of("constraint_error", state),  # batched_info copies them
                 "is_success": (tilt < 0.1) & (rate < 0.5 * self.natural_rate) & ~terminated}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.hooks_as_in(SphericalPendulumEnv):
+            return None
+        from mech_envs.envs import lagrangian_family_fast
+
+        s = self.system
+        return CompiledStep(
+            lagrangian_family_fast.spherical_pendulum_step,
+            [self.max_torque, self.dt, self.substeps, s.mass, s.gravity, s.stabilization, s.length, self.natural_rate,
+             self.constraint_tolerance, self.observation_bound],
+            memory=(), start=(("energy", 1), ("angular_momentum_z", 1)), terms=("tilt", "rate", "action"),
+            info=(("energy", 1, float), ("angular_momentum_z", 1, float), ("energy_drift", 1, float), ("angular_momentum_z_drift", 1, float),
+                  ("tilt", 1, float), ("constraint_error", 1, float), ("is_success", 1, bool)),
+            observation_dim=6)
 
     def render_frame(self, state):
         trail = np.array(self._trail)[-self.trail_length:] if self.trail_length else None

@@ -14,7 +14,7 @@ import numpy as np
 
 from mech_envs import fast
 from mech_envs.envs import compiled
-from mech_envs.envs.compiled import clip, drift, drift3, nonfinite_rows
+from mech_envs.envs.compiled import accept_column, clip, columns, drift, drift3, finite_column, nonfinite_rows
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import rigid_body_fast as body
 
@@ -22,30 +22,12 @@ MAX_TURN_PER_SUBSTEP = 0.5  # envs.rigid_body.MAX_TURN_PER_SUBSTEP (tests/test_f
 
 
 @inline
-def columns(states, actions):
-    """The states (B, n) as columns (n, B), the clipped actions (B, m) as columns (m, B)."""
-    x = np.empty((states.shape[1], states.shape[0]))
-    a = np.empty((actions.shape[1], actions.shape[0]))
-    for r in range(states.shape[0]):
-        for j in range(states.shape[1]):
-            x[j, r] = states[r, j]
-        for j in range(actions.shape[1]):
-            a[j, r] = clip(actions[r, j], -1.0, 1.0)
-    return x, a
-
-
-@inline
 def accept(states, x, r, h):
     """Copy row ``r`` of the stepped columns into ``states`` unless it is numerically bad — non-finite,
     or turning more than MAX_TURN_PER_SUBSTEP in one substep of ``h`` (``step_too_coarse``); returns bad."""
-    finite = True
-    for j in range(x.shape[0]):
-        finite = finite and math.isfinite(x[j, r])
     w1, w2, w3 = x[4, r], x[5, r], x[6, r]
-    bad = not finite or math.sqrt((w1 * w1 + w2 * w2) + w3 * w3) * h > MAX_TURN_PER_SUBSTEP
-    if not bad:
-        for j in range(x.shape[0]):
-            states[r, j] = x[j, r]
+    bad = not finite_column(x, r) or math.sqrt((w1 * w1 + w2 * w2) + w3 * w3) * h > MAX_TURN_PER_SUBSTEP
+    accept_column(states, x, r, bad)
     return bad
 
 
