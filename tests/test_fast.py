@@ -274,6 +274,8 @@ def test_conic_about_a_body_matches_reference(monkeypatch):
 
 # ----- the tasks' compiled steps (mech_envs/envs/compiled.py) against their hooks ------------------
 def _doomed(env, state):
+    from mech_envs.systems.gravitation import TwoBody
+
     """A state whose next step is numerically bad on both paths (non-finite, or too coarse an RK4 step)."""
     state = state.copy()
     if isinstance(env.system, RigidBody):  # spinning 5 rad a substep, ten times the limit
@@ -282,18 +284,24 @@ def _doomed(env, state):
         state[1] = 1e308
     elif isinstance(env.system, SphericalPendulum):  # |v|² overflows
         state[3:] *= 1e200 / np.linalg.norm(state[3:])
+    elif isinstance(env.system, TwoBody):  # 1e-160 AU from the Sun: |r|³ underflows to 0
+        state[:3] *= 1e-160 / np.linalg.norm(state[:3])
     else:
         raise NotImplementedError(type(env.system).__name__)
     return state
 
 
-def _rollout(env_id, seed, enabled, monkeypatch, start=None, steps=300):
+def _rollout(env_id, seed, path, monkeypatch, start=None, steps=300):
+    """An episode through ``path``: "compiled" (the task's compiled step), "hooks" (the task hooks over the
+    compiled physics) or "reference" (the hooks over the numpy physics)."""
     with monkeypatch.context() as m:
-        m.setattr(fast, "ENABLED", enabled)
+        m.setattr(fast, "ENABLED", path != "reference")
         env = gym.make(env_id)
+        if path == "hooks":
+            m.setattr(type(env.unwrapped), "compiled_step", lambda self: None)
         rng = np.random.default_rng(seed)
         obs, info = env.reset(seed=seed, options=None if start is None else {"state": start})
-        assert (env.unwrapped._compiled is not None) == (enabled and env.unwrapped.compiled_step() is not None)
+        assert (env.unwrapped._compiled is not None) == (path == "compiled")
         record = [(obs, 0.0, False, info)]
         for _ in range(steps):
             obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.3, 1.3, env.action_space.shape))
@@ -317,14 +325,16 @@ def _assert_same_steps(fast_record, reference_record):
 
 @pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
 def test_compiled_step_matches_the_hooks(env_id, monkeypatch):
-    """Whole episodes (random actions, some outside [-1, 1]) through both paths: observations, rewards,
-    flags and every info value to 1e-12, the same info keys in the same order and of the same types."""
+    """Whole episodes (random actions, some outside [-1, 1]) through the compiled step and through the
+    hooks over the same compiled physics: observations, rewards, flags and every info value to 1e-12,
+    the same info keys in the same order and of the same types.  And the first 30 steps against the
+    hooks over the numpy physics (whose last-bit differences grow over an episode: tests above)."""
     if gym.make(env_id).unwrapped.compiled_step() is None:
         pytest.skip("no compiled step")
     for seed in range(3):
-        fast_record, _ = _rollout(env_id, seed, True, monkeypatch)
-        reference_record, _ = _rollout(env_id, seed, False, monkeypatch)
-        _assert_same_steps(fast_record, reference_record)
+        compiled_record, _ = _rollout(env_id, seed, "compiled", monkeypatch)
+        _assert_same_steps(compiled_record, _rollout(env_id, seed, "hooks", monkeypatch)[0])
+        _assert_same_steps(compiled_record[:31], _rollout(env_id, seed, "reference", monkeypatch, steps=30)[0])
 
 
 @pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
@@ -335,9 +345,9 @@ def test_compiled_step_keeps_the_last_good_state(env_id, monkeypatch):
         pytest.skip("no compiled step")
     env.reset(seed=0)
     start = _doomed(env, env.state)
-    with np.errstate(over="ignore", invalid="ignore"):  # the reference's numpy warns of what the step then discards
-        fast_record, fast_env = _rollout(env_id, 0, True, monkeypatch, start=start, steps=1)
-        reference_record, _ = _rollout(env_id, 0, False, monkeypatch, start=start, steps=1)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # the reference's numpy warns of what the step then discards
+        fast_record, fast_env = _rollout(env_id, 0, "compiled", monkeypatch, start=start, steps=1)
+        reference_record, _ = _rollout(env_id, 0, "reference", monkeypatch, start=start, steps=1)
     _, reward, terminated, info = fast_record[-1]
     assert terminated and info["numerical_error"] is True and reward == 0.0
     np.testing.assert_array_equal(fast_env.state, start)

@@ -13,7 +13,9 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import arrays, validation
+from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
+from mech_envs.envs.compiled import CompiledStep
 from mech_envs.render.gravitation import draw_heliocentric, draw_synodic, ellipse_points
 from mech_envs.systems.gravitation import (
     PLANETS,
@@ -322,6 +324,24 @@ class KeplerTransferEnv(_ThrustTask):
     def task_info(self, state, memory, terminated):
         return {"a": memory["a"], "e": memory["e"], "delta_v": memory["delta_v"], "hohmann_delta_v": np.full(np.shape(memory["a"]), self.hohmann_delta_v),
                 "is_success": memory["is_success"], "fell_into_sun": memory["fell_into_sun"], "escaped": memory["escaped"]}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.hooks_as_in(KeplerTransferEnv):
+            return None
+        from mech_envs.envs import gravitation_fast
+
+        flags = ("is_success", "fell_into_sun", "escaped")
+        return CompiledStep(
+            gravitation_fast.kepler_transfer_step,
+            [self.system.gamma, self.max_thrust, self.dt, self.substeps, *self.target_orbit, self.a_tolerance, self.e_tolerance,
+             self.shaping_scale, self.fuel_weight, self.success_bonus, self.failure_penalty, self.sun_radius, self.escape_radius,
+             self.speed_scale, self.hohmann_delta_v, self.observation_bound],
+            memory=("delta_v", "a", "e", *flags), start=(("energy", 1), ("angular_momentum", 3), ("eccentricity_vector", 3)),
+            terms=("shaping", "fuel", "terminal"),
+            info=[("energy", 1, float), ("angular_momentum", 3, float), ("eccentricity_vector", 3, float), ("energy_drift", 1, float),
+                  ("angular_momentum_drift", 1, float), ("eccentricity_vector_drift", 1, float), ("a", 1, float), ("e", 1, float),
+                  ("delta_v", 1, float), ("hohmann_delta_v", 1, float)] + [(flag, 1, bool) for flag in flags],
+            observation_dim=9)
 
     def trail_point(self, state):
         return state[..., :3].copy()
