@@ -274,7 +274,7 @@ def test_conic_about_a_body_matches_reference(monkeypatch):
 
 # ----- the tasks' compiled steps (mech_envs/envs/compiled.py) against their hooks ------------------
 def _doomed(env, state):
-    from mech_envs.systems.gravitation import TwoBody
+    from mech_envs.systems.gravitation import NBody, TwoBody
 
     """A state whose next step is numerically bad on both paths (non-finite, or too coarse an RK4 step)."""
     state = state.copy()
@@ -286,6 +286,8 @@ def _doomed(env, state):
         state[3:] *= 1e200 / np.linalg.norm(state[3:])
     elif isinstance(env.system, TwoBody):  # 1e-160 AU from the Sun: |r|³ underflows to 0
         state[:3] *= 1e-160 / np.linalg.norm(state[:3])
+    elif isinstance(env.system, NBody):  # the craft's speed overflows in the RK4 sum
+        state[-3] = 1.7e308
     else:
         raise NotImplementedError(type(env.system).__name__)
     return state
@@ -313,6 +315,7 @@ def _rollout(env_id, seed, path, monkeypatch, start=None, steps=300):
 
 def _assert_same_steps(fast_record, reference_record):
     assert len(fast_record) == len(reference_record)
+    start = reference_record[0][3]
     for (o, r, t, i), (o_ref, r_ref, t_ref, i_ref) in zip(fast_record, reference_record):
         assert o.dtype == o_ref.dtype == np.float32 and t == t_ref and type(r) is type(r_ref)
         np.testing.assert_allclose(o, o_ref, rtol=1e-12, atol=1e-12)
@@ -320,6 +323,11 @@ def _assert_same_steps(fast_record, reference_record):
         assert list(i) == list(i_ref)  # the same keys in the same order
         for key in i_ref:
             assert type(i[key]) is type(i_ref[key]), key
+            invariant = key[: -len("_drift")]
+            if key.endswith("_drift") and np.linalg.norm(start[invariant]) < 1e-9:
+                # |x - x0| / max(|x0|, 1e-12) of an invariant that starts at ~0 (a momentum of ~1e-17):
+                # last-bit differences of x, divided by the floor; not a meaningful number to compare
+                continue
             np.testing.assert_allclose(i[key], i_ref[key], rtol=1e-12, atol=1e-12, err_msg=key)
 
 
@@ -337,6 +345,7 @@ def test_compiled_step_matches_the_hooks(env_id, monkeypatch):
         _assert_same_steps(compiled_record[:31], _rollout(env_id, seed, "reference", monkeypatch, steps=30)[0])
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered in dot:RuntimeWarning")  # validate_state's np.linalg.norm
 @pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
 def test_compiled_step_keeps_the_last_good_state(env_id, monkeypatch):
     """A numerically bad step on both paths: terminated, numerical_error, reward 0, the state kept."""

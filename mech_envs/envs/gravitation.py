@@ -411,6 +411,15 @@ class _EarthMoonTask(_ThrustTask):
     def trail_point(self, state):
         return self.system.to_synodic(state)[..., :3]
 
+    # the layout the compiled steps of both tasks share (mech_envs/envs/gravitation_fast.py)
+    _compiled_invariants = (("energy", 1), ("linear_momentum", 3), ("angular_momentum", 3), ("jacobi_constant", 1))
+    _compiled_invariant_info = ([(name, width, float) for name, width in _compiled_invariants]
+                                + [(f"{name}_drift", 1, float) for name, _ in _compiled_invariants])
+
+    def _compiled_system_parameters(self):
+        s = self.system
+        return [*s.masses, s.gravitational_constant, *s.gm, self.max_thrust, self.dt, self.substeps, *self.primary_radii]
+
 
 class ThreeBodyStationKeepingEnv(_EarthMoonTask):
     r"""Hold a spacecraft at the Earth-Moon L1 point, a hyperbolic equilibrium, with minimum Δv.
@@ -549,6 +558,19 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
     def task_info(self, state, memory, terminated):
         return {"distance_from_l1": memory["distance_from_l1"], "delta_v": memory["delta_v"], "collided": memory["collided"],
                 "is_success": (memory["worst_distance"] <= self.radius) & ~terminated}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyStationKeepingEnv):
+            return None
+        from mech_envs.envs import gravitation_fast
+
+        return CompiledStep(
+            gravitation_fast.station_keeping_step,
+            [*self._compiled_system_parameters(), float(self.l1[0]), self.radius, self.fuel_weight, self.mean_motion, self.observation_bound],
+            memory=("delta_v", "distance_from_l1", "collided", "worst_distance"), start=self._compiled_invariants, terms=("held", "fuel"),
+            info=[*self._compiled_invariant_info, ("distance_from_l1", 1, float), ("delta_v", 1, float), ("collided", 1, bool),
+                  ("is_success", 1, bool)],
+            observation_dim=6)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
@@ -755,6 +777,22 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         return {"distance_from_moon": memory["distance_from_moon"], "moon_energy": memory["moon_energy"], "captured_steps": memory["held"],
                 "delta_v": memory["delta_v"], "collided": memory["collided"], "escaped": memory["escaped"],
                 "is_success": memory["held"] >= self.hold_steps}
+
+    def compiled_step(self):
+        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyTransferEnv):
+            return None
+        from mech_envs.envs import gravitation_fast
+
+        return CompiledStep(
+            gravitation_fast.three_body_transfer_step,
+            [*self._compiled_system_parameters(), self.shaping_scale, self.jacobi_scale, self.jacobi_target, self.fuel_weight,
+             self.capture_reward, self.failure_penalty, self.capture_radius, self.escape_distance, self.hold_steps, self.jacobi_l1,
+             self.observation_bound],
+            memory=("delta_v", "distance_from_moon", "moon_energy", "collided", "escaped", "held"), start=self._compiled_invariants,
+            terms=("shaping", "fuel", "terminal"),
+            info=[*self._compiled_invariant_info, ("distance_from_moon", 1, float), ("moon_energy", 1, float), ("captured_steps", 1, int),
+                  ("delta_v", 1, float), ("collided", 1, bool), ("escaped", 1, bool), ("is_success", 1, bool)],
+            observation_dim=8)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])

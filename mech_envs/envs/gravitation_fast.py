@@ -50,6 +50,130 @@ def kepler_potential(r, vx, vy, vz, e, gamma, a_star, e_star, shaping_scale):
     return -shaping_scale * (abs(a_star * inverse_a - 1.0) + abs(e - e_star))
 
 
+# ----- the Earth-Moon tasks: three bodies, the craft (body 3) steered in the co-rotating frame --------
+@inline
+def closest_approaches(s, r, gm0, gm1, dt):
+    """``_EarthMoonTask.closest_approaches`` of row ``r`` of the states ``s`` (B, 18): the craft's closest
+    expected approach to the Earth and to the Moon within ``dt`` (``NBody.conic_about``)."""
+    earth = physics._conic(s[r, 6] - s[r, 0], s[r, 7] - s[r, 1], s[r, 8] - s[r, 2],
+                           s[r, 15] - s[r, 9], s[r, 16] - s[r, 10], s[r, 17] - s[r, 11], gm0, dt)[6]
+    moon = physics._conic(s[r, 6] - s[r, 3], s[r, 7] - s[r, 4], s[r, 8] - s[r, 5],
+                          s[r, 15] - s[r, 12], s[r, 16] - s[r, 13], s[r, 17] - s[r, 14], gm1, dt)[6]
+    return earth, moon
+
+
+@inline
+def synodic_craft(s, r, f):
+    """``NBody.to_synodic`` of the craft in row ``r``: position and velocity in the co-rotating frame
+    whose origin, its velocity, axes (rows) and rotation are ``f[r]`` (``synodic_frame_rows``)."""
+    p0, p1, p2 = s[r, 6] - f[r, 0], s[r, 7] - f[r, 1], s[r, 8] - f[r, 2]
+    o0, o1, o2 = f[r, 15], f[r, 16], f[r, 17]
+    v0 = (s[r, 15] - f[r, 3]) - (o1 * p2 - o2 * p1)
+    v1 = (s[r, 16] - f[r, 4]) - (o2 * p0 - o0 * p2)
+    v2 = (s[r, 17] - f[r, 5]) - (o0 * p1 - o1 * p0)
+    return ((f[r, 6] * p0 + f[r, 7] * p1) + f[r, 8] * p2, (f[r, 9] * p0 + f[r, 10] * p1) + f[r, 11] * p2,
+            (f[r, 12] * p0 + f[r, 13] * p1) + f[r, 14] * p2, (f[r, 6] * v0 + f[r, 7] * v1) + f[r, 8] * v2,
+            (f[r, 9] * v0 + f[r, 10] * v1) + f[r, 11] * v2, (f[r, 12] * v0 + f[r, 13] * v1) + f[r, 14] * v2)
+
+
+@inline
+def jacobi_constant(s, r, f, gm0, gm1):
+    """``NBody.jacobi_constant`` of row ``r`` with its synodic frame ``f[r]``."""
+    p0, p1, p2 = s[r, 6] - f[r, 0], s[r, 7] - f[r, 1], s[r, 8] - f[r, 2]
+    u0, u1, u2 = s[r, 15] - f[r, 3], s[r, 16] - f[r, 4], s[r, 17] - f[r, 5]
+    e0, e1, e2 = s[r, 6] - s[r, 0], s[r, 7] - s[r, 1], s[r, 8] - s[r, 2]
+    m0, m1, m2 = s[r, 6] - s[r, 3], s[r, 7] - s[r, 4], s[r, 8] - s[r, 5]
+    potential = gm0 / math.sqrt((e0 * e0 + e1 * e1) + e2 * e2) + gm1 / math.sqrt((m0 * m0 + m1 * m1) + m2 * m2)
+    c0, c1, c2 = p1 * u2 - p2 * u1, p2 * u0 - p0 * u2, p0 * u1 - p1 * u0
+    return 2.0 * potential + 2.0 * ((f[r, 15] * c0 + f[r, 16] * c1) + f[r, 17] * c2) - ((u0 * u0 + u1 * u1) + u2 * u2)
+
+
+@inline
+def moon_relative(s, r, gm1):
+    """``ThreeBodyTransferEnv.moon_relative`` of row ``r``: the craft's distance from the Moon and its
+    two-body energy about it."""
+    d0, d1, d2 = s[r, 6] - s[r, 3], s[r, 7] - s[r, 4], s[r, 8] - s[r, 5]
+    u0, u1, u2 = s[r, 15] - s[r, 12], s[r, 16] - s[r, 13], s[r, 17] - s[r, 14]
+    d = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    return d, 0.5 * ((u0 * u0 + u1 * u1) + u2 * u2) - gm1 / d
+
+
+@inline
+def three_body_invariants(s, r, m0, m1, m2, g):
+    """``NBody.energy``, ``linear_momentum`` and ``angular_momentum`` of row ``r`` (three bodies)."""
+    k0 = (s[r, 9] * s[r, 9] + s[r, 10] * s[r, 10]) + s[r, 11] * s[r, 11]
+    k1 = (s[r, 12] * s[r, 12] + s[r, 13] * s[r, 13]) + s[r, 14] * s[r, 14]
+    k2 = (s[r, 15] * s[r, 15] + s[r, 16] * s[r, 16]) + s[r, 17] * s[r, 17]
+    kinetic = 0.5 * ((m0 * k0 + m1 * k1) + m2 * k2)
+    total = 0.0  # the pairs (0, 1), (0, 2), (1, 2) that interact, in that order
+    masses = (m0, m1, m2)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            product = masses[i] * masses[j]
+            if product != 0:
+                d0, d1, d2 = s[r, 3 * j] - s[r, 3 * i], s[r, 3 * j + 1] - s[r, 3 * i + 1], s[r, 3 * j + 2] - s[r, 3 * i + 2]
+                total = total + product / math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    energy = kinetic + -g * total
+    p = ((m0 * s[r, 9] + m1 * s[r, 12]) + m2 * s[r, 15], (m0 * s[r, 10] + m1 * s[r, 13]) + m2 * s[r, 16],
+         (m0 * s[r, 11] + m1 * s[r, 14]) + m2 * s[r, 17])
+    l0 = l1 = l2 = 0.0
+    for i in range(3):
+        x, y, z, vx, vy, vz = s[r, 3 * i], s[r, 3 * i + 1], s[r, 3 * i + 2], s[r, 9 + 3 * i], s[r, 10 + 3 * i], s[r, 11 + 3 * i]
+        m = masses[i]
+        if i == 0:
+            l0, l1, l2 = m * (y * vz - z * vy), m * (z * vx - x * vz), m * (x * vy - y * vx)
+        else:
+            l0, l1, l2 = l0 + m * (y * vz - z * vy), l1 + m * (z * vx - x * vz), l2 + m * (x * vy - y * vx)
+    return energy, p[0], p[1], p[2], l0, l1, l2
+
+
+@inline
+def earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps):
+    """The thrust along the co-rotating axes of each state's frame (``_EarthMoonTask.control``) and
+    the system's RK4: the stepped states (B, 18) and the thrust fractions."""
+    count = states.shape[0]
+    u = np.empty((count, 3))
+    fraction = np.empty(count)
+    for r in range(count):
+        b0, b1, b2, fraction[r] = thrust(a[0, r], a[1, r], a[2, r])
+        for i in range(3):
+            u[r, i] = max_thrust * ((frame[r, 6 + i] * b0 + frame[r, 9 + i] * b1) + frame[r, 12 + i] * b2)
+    x = physics._pack(states, u)
+    physics.three_body_blocks(x, gm0, gm1, gm2, dt, substeps)
+    return physics._unpack(x, count), fraction
+
+
+@inline
+def earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h):
+    """``_EarthMoonTask.numerically_bad`` of the stepped row ``r`` (non-finite, or an RK4 step too
+    coarse for the closest approach to a primary), and row ``r`` of ``states`` set to it unless bad."""
+    finite = True
+    for j in range(18):
+        finite = finite and math.isfinite(new[r, j])
+    bad = not finite
+    if finite:
+        earth, moon = closest_approaches(new, r, gm0, gm1, dt)
+        bad = too_coarse(max(earth, radius0), gm0, h) or too_coarse(max(moon, radius1), gm1, h)
+    if not bad:
+        for j in range(18):
+            states[r, j] = new[r, j]
+    return bad
+
+
+@inline
+def write_invariants(out, row, s, r, f, m0, m1, m2, g, gm0, gm1, start):
+    """The invariants of row ``r`` and their drifts into ``out[row:row + 8, r]`` (energy, P, L, C, drifts)."""
+    energy, p0, p1, p2, l0, l1, l2 = three_body_invariants(s, r, m0, m1, m2, g)
+    c = jacobi_constant(s, r, f, gm0, gm1)
+    out[row, r], out[row + 1, r], out[row + 2, r], out[row + 3, r] = energy, p0, p1, p2
+    out[row + 4, r], out[row + 5, r], out[row + 6, r], out[row + 7, r] = l0, l1, l2, c
+    out[row + 8, r] = drift(energy, start[r, 0])
+    out[row + 9, r] = drift3(p0, p1, p2, start[r, 1], start[r, 2], start[r, 3])
+    out[row + 10, r] = drift3(l0, l1, l2, start[r, 4], start[r, 5], start[r, 6])
+    out[row + 11, r] = drift(c, start[r, 7])
+    return c
+
+
 def _kernels(cache_key):
     """The kernels, as closures over ``cache_key``: a :func:`mech_envs.fast.stamp` of the code they
     compile in from other files (the systems' RK4 and conics, the shared pieces)."""
@@ -121,7 +245,104 @@ def _kernels(cache_key):
             out[31, r] = clip(ey * c - ex * s, -bound, bound)
         return 0
 
-    return (njit(kepler_transfer_step),)
+    def station_keeping_step(states, memory, start, actions, p, out):
+        """ThreeBodyStationKeepingEnv's step.  p: m1, m2, m3, G, G m1, G m2, G m3, max_thrust, dt,
+        substeps, Earth radius, Moon radius, L1's x, radius, fuel_weight, mean motion, observation
+        bound.  memory: delta_v, distance_from_l1, collided, worst_distance; start: energy, linear
+        momentum (3), angular momentum (3), Jacobi constant."""
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        bad_actions = nonfinite_rows(actions)
+        if bad_actions:
+            return bad_actions
+        m0, m1, m2, g, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        radius0, radius1, l1x, radius, fuel_weight, mean_motion, bound = p[10], p[11], p[12], p[13], p[14], p[15], p[16]
+        count = states.shape[0]
+        _, a = columns(states, actions)
+        frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
+        new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
+        h = dt / substeps
+        bad = np.empty(count, dtype=np.bool_)
+        for r in range(count):
+            bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
+        physics.synodic_frame_rows(states, m0, m1, 3, frame)
+        for r in range(count):
+            d0, d1, d2, d3, d4, d5 = synodic_craft(states, r, frame)
+            d0 = d0 - l1x  # the offset from L1
+            distance = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+            earth, moon = closest_approaches(states, r, gm0, gm1, dt)
+            collided = earth < radius0 or moon < radius1
+            held = 1.0 - 0.5 * min(distance / radius, 1.0)
+            fuel = -fuel_weight * fraction[r]
+            if not bad[r]:
+                memory[r, 0] = memory[r, 0] + max_thrust * fraction[r] * dt
+                memory[r, 1], memory[r, 2], memory[r, 3] = distance, collided, max(memory[r, 3], distance)
+            terminated = bad[r] or memory[r, 1] > radius or memory[r, 2] != 0.0
+            out[0, r] = 0.0 if bad[r] else held + fuel
+            out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad[r], held, fuel
+            write_invariants(out, 5, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
+            out[17, r], out[18, r], out[19, r] = memory[r, 1], memory[r, 0], memory[r, 2]
+            out[20, r] = memory[r, 3] <= radius and not terminated
+            scale = radius * mean_motion
+            out[21, r], out[22, r], out[23, r] = clip(d0 / radius, -bound, bound), clip(d1 / radius, -bound, bound), clip(d2 / radius, -bound, bound)
+            out[24, r], out[25, r], out[26, r] = clip(d3 / scale, -bound, bound), clip(d4 / scale, -bound, bound), clip(d5 / scale, -bound, bound)
+        return 0
+
+    def three_body_transfer_step(states, memory, start, actions, p, out):
+        """ThreeBodyTransferEnv's step.  p: m1, m2, m3, G, G m1, G m2, G m3, max_thrust, dt, substeps,
+        Earth radius, Moon radius, shaping_scale, jacobi_scale, jacobi_target, fuel_weight,
+        capture_reward, failure_penalty, capture_radius, escape distance, hold_steps, C(L1),
+        observation bound.  memory: delta_v, distance_from_moon, moon_energy, collided, escaped, held;
+        start: energy, linear momentum (3), angular momentum (3), Jacobi constant."""
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        bad_actions = nonfinite_rows(actions)
+        if bad_actions:
+            return bad_actions
+        m0, m1, m2, g, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        radius0, radius1, shaping_scale, jacobi_scale, jacobi_target = p[10], p[11], p[12], p[13], p[14]
+        fuel_weight, capture_reward, failure_penalty, capture_radius, escape_distance = p[15], p[16], p[17], p[18], p[19]
+        hold_steps, jacobi_l1, bound = p[20], p[21], p[22]
+        count = states.shape[0]
+        _, a = columns(states, actions)
+        frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
+        before = np.empty(count)  # the potential Φ of the step's start
+        for r in range(count):
+            d, _ = moon_relative(states, r, gm1)
+            c = jacobi_constant(states, r, frame, gm0, gm1)
+            before[r] = -shaping_scale * min(d, 2.0) - jacobi_scale * max(c - jacobi_target, 0.0)
+        new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
+        h = dt / substeps
+        bad = np.empty(count, dtype=np.bool_)
+        for r in range(count):
+            bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
+        physics.synodic_frame_rows(states, m0, m1, 3, frame)
+        for r in range(count):
+            d, energy = moon_relative(states, r, gm1)
+            earth, moon = closest_approaches(states, r, gm0, gm1, dt)
+            collided = earth < radius0 or moon < radius1
+            e0, e1, e2 = states[r, 6] - frame[r, 0], states[r, 7] - frame[r, 1], states[r, 8] - frame[r, 2]
+            escaped = math.sqrt((e0 * e0 + e1 * e1) + e2 * e2) > escape_distance
+            captured = d < capture_radius and energy < 0
+            c = write_invariants(out, 6, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
+            shaping = (-shaping_scale * min(d, 2.0) - jacobi_scale * max(c - jacobi_target, 0.0)) - before[r]
+            fuel = -fuel_weight * max_thrust * fraction[r] * dt
+            terminal = capture_reward * captured - failure_penalty * (collided or escaped)
+            if not bad[r]:
+                memory[r, 0] = memory[r, 0] + max_thrust * fraction[r] * dt
+                memory[r, 1], memory[r, 2], memory[r, 3], memory[r, 4] = d, energy, collided, escaped
+                memory[r, 5] = memory[r, 5] + 1 if captured else 0.0
+            terminated = bad[r] or memory[r, 5] >= hold_steps or memory[r, 3] != 0.0 or memory[r, 4] != 0.0
+            out[0, r] = 0.0 if bad[r] else (shaping + fuel) + terminal
+            out[1, r], out[2, r], out[3, r], out[4, r], out[5, r] = terminated, bad[r], shaping, fuel, terminal
+            out[18, r], out[19, r], out[20, r], out[21, r] = memory[r, 1], memory[r, 2], memory[r, 5], memory[r, 0]
+            out[22, r], out[23, r], out[24, r] = memory[r, 3], memory[r, 4], memory[r, 5] >= hold_steps
+            synodic = synodic_craft(states, r, frame)
+            for j in range(6):
+                out[25 + j, r] = clip(synodic[j], -bound, bound)
+            out[31, r] = clip(c - jacobi_l1, -bound, bound)
+            out[32, r] = clip(energy / (gm1 / capture_radius), -bound, bound)
+        return 0
+
+    return njit(kepler_transfer_step), njit(station_keeping_step), njit(three_body_transfer_step)
 
 
-(kepler_transfer_step,) = _kernels(stamp(physics, compiled, fast))
+kepler_transfer_step, station_keeping_step, three_body_transfer_step = _kernels(stamp(physics, compiled, fast))
