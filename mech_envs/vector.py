@@ -123,16 +123,16 @@ class BatchedEpisodes:
             self.compiled = task.compiled_step() if fast_path.ENABLED else None
             self._output = None
         if everything and self.compiled is not None:
-            compiled = self.compiled
+            layout = self.compiled.layout
             self.states = new
-            self._packed_memory = compiled.pack_memory(memory, rows.size)
-            self._packed_start = compiled.pack_start(invariants, rows.size)
-            self.memory, self.start_invariants = compiled.memory_views(self._packed_memory), compiled.start_views(self._packed_start)
+            self._packed_memory = layout.pack_memory(memory, rows.size)
+            self._packed_start = layout.pack_start(invariants, rows.size)
+            self.memory, self.start_invariants = layout.memory_views(self._packed_memory), layout.start_views(self._packed_start)
             self.started = True
         elif self.compiled is not None:  # in place: self.memory and self.start_invariants are views
             self.states[rows] = new
-            self._packed_memory[rows] = self.compiled.pack_memory(memory, rows.size)
-            self._packed_start[rows] = self.compiled.pack_start(invariants, rows.size)
+            self._packed_memory[rows] = self.compiled.layout.pack_memory(memory, rows.size)
+            self._packed_start[rows] = self.compiled.layout.pack_start(invariants, rows.size)
         elif everything or not self.started:
             self.states = new
             self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}
@@ -177,9 +177,9 @@ class BatchedEpisodes:
 
     def _step_compiled(self, actions: np.ndarray):
         compiled = self.compiled
-        out = np.empty((compiled.width, self.num_envs))
-        compiled.kernel(self.states, self._packed_memory, self._packed_start, actions, compiled.parameters, out)
-        reward, terminated, bad, terms, info, observations = compiled.batched(out)
+        out = np.empty((compiled.layout.width, self.num_envs))
+        compiled.step(self.states, self._packed_memory, self._packed_start, actions, compiled.parameters, out)
+        reward, terminated, bad, terms, info, observations = compiled.layout.batched(out)
         self._output = (terms, info, observations)
         self._fresh[:] = False
         return reward, terminated, bad, terms
@@ -232,7 +232,7 @@ class BatchedEpisodes:
             start = {k: v[rows] for k, v in self.start_invariants.items()}
             info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
             info = {k: self._rows(v, n=rows.size) for k, v in info.items()}
-        return info if self.compiled is None else self.compiled.typed(info)
+        return info if self.compiled is None else self.compiled.layout.typed(info)
 
     def _rows(self, value, copy: bool = False, n: int | None = None) -> np.ndarray:
         """A hook's value as an array with the batch axis (of ``n`` rows, default all) first."""

@@ -150,7 +150,10 @@ class MechEnv(gym.Env):
 
     def hooks_as_in(self, cls: type) -> bool:
         """Whether this env runs ``cls``'s hooks: the condition for using ``cls``'s compiled step."""
-        return all(getattr(type(self), name) is getattr(cls, name) for name in self.compiled_hooks)
+        key = (type(self), cls)
+        if key not in _SAME_HOOKS:
+            _SAME_HOOKS[key] = all(getattr(type(self), name) is getattr(cls, name) for name in self.compiled_hooks)
+        return _SAME_HOOKS[key]
 
     def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
         """``compute(state)``, computed once per state: for a quantity that several hooks of one
@@ -198,22 +201,39 @@ class MechEnv(gym.Env):
             if name in options:
                 parameters[name] = self.check_episode_parameter(name, options[name])
         if "state" in options:
-            self._state = self.system.validate_state(options["state"])
+            state = self.system.validate_state(options["state"])
         else:
-            self._state = self.sample_state(self.np_random)
+            state = self.sample_state(self.np_random)
+        self._compiled = self.compiled_step() if fast_path.ENABLED else None
+        if self._compiled is not None:
+            return self._reset_compiled(state, parameters)
+        self._state = state
         self._start_invariants = self.invariants(self._state)
         self._memory = {**{k: np.asarray(v, dtype=np.float64) for k, v in parameters.items()}, **self.initial_memory(self._state)}
         self.use_episode(self._memory)
         if self.render_mode == "human":
             self.render()
-        out = self._observation(self._state), self._info(self._state, {}, False)
-        self._compiled = self.compiled_step() if fast_path.ENABLED else None
-        if self._compiled is not None:  # the kernel steps these arrays in place, as one-row batches
-            compiled = self._compiled
-            self._state = np.array(self._state)
-            self._memory_rows, self._start_rows = compiled.pack_memory(self._memory, 1), compiled.pack_start(self._start_invariants, 1)
-            self._memory, self._start_invariants = compiled.memory_views(self._memory_rows[0]), compiled.start_views(self._start_rows[0])
-        return out
+        return self._observation(self._state), self._info(self._state, {}, False)
+
+    def _reset_compiled(self, state: np.ndarray, parameters: dict[str, float]):
+        """The rest of :meth:`reset` through the task's compiled ``begin``: the hooks' results (to ~1e-15)."""
+        compiled = self._compiled
+        layout = compiled.layout
+        # one-row batches that the kernels step in place: self._state, and the dicts of views below
+        self._state = np.array(state, dtype=np.float64)
+        self._state_rows = self._state.reshape(1, -1)
+        self._memory_rows = np.zeros((1, len(layout.memory)))
+        for name, value in parameters.items():
+            self._memory_rows[0, layout.memory.index(name)] = value
+        self._start_rows = np.empty((1, layout.start_width))
+        out = np.empty((layout.width, 1))
+        compiled.begin(self._state_rows, self._memory_rows, self._start_rows, compiled.parameters, out)
+        self._memory, self._start_invariants = layout.memory_views(self._memory_rows[0]), layout.start_views(self._start_rows[0])
+        self.use_episode(self._memory)
+        if self.render_mode == "human":
+            self.render()
+        observation, _, _, info = layout.single(out, reset=True)
+        return observation, info
 
     def step(self, action):
         if self._state is None:
@@ -235,10 +255,10 @@ class MechEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             a = self._shaped_action(a)
-        out = np.empty((compiled.width, 1))
-        if compiled.kernel(self._state.reshape(1, -1), self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
+        out = np.empty((compiled.layout.width, 1))
+        if compiled.step(self._state_rows, self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
             raise ValueError(f"action must be finite, got {a}")
-        observation, reward, terminated, info = compiled.single(out)
+        observation, reward, terminated, info = compiled.layout.single(out)
         if self.render_mode == "human":
             self.render()
         return observation, reward, terminated, False, info
@@ -331,6 +351,9 @@ class MechEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+_SAME_HOOKS: dict[tuple[type, type], bool] = {}  # MechEnv.hooks_as_in, once per pair of classes
 
 
 def _scalar(value):

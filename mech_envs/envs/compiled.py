@@ -30,6 +30,7 @@ their float values (exact), and the info entries name the type each value is rep
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -38,12 +39,11 @@ from mech_envs.fast import inline
 _KINDS = {float: float, bool: bool, int: int}
 
 
-class CompiledStep:
-    """A task's compiled step and the layout of its arrays (see the module docstring)."""
+class Layout:
+    """Where a task's compiled kernels keep what: the memory's and the start invariants' columns, the
+    output's rows (see the module docstring).  Built once per task (a module constant next to it)."""
 
-    def __init__(self, kernel, parameters, *, memory, start, terms, info, observation_dim: int):
-        self.kernel = kernel
-        self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)
+    def __init__(self, *, memory, start, terms, info, observation_dim: int):
         self.memory = tuple(memory)
         self.start = tuple((name, int(width)) for name, width in start)
         self.terms = tuple(terms)
@@ -57,6 +57,13 @@ class CompiledStep:
             row += width
         self.observation_rows = slice(row, row + int(observation_dim))
         self.width = row + int(observation_dim)
+        # for single(): the info entries read from the output's values in one pass, then typed
+        self._term_keys = tuple("reward_" + name for name in self.terms)
+        self._info_names = tuple(name for name, _, _, _ in self._info_rows)
+        self._info_values = operator.itemgetter(*(r for _, r, _, _ in self._info_rows), 0)  # (…, 0): a tuple even for one entry
+        self._bool_names = tuple(name for name, _, width, kind in self._info_rows if kind is bool)
+        self._int_names = tuple(name for name, _, width, kind in self._info_rows if kind is int)
+        self._vectors = tuple((name, r, width) for name, r, width, _ in self._info_rows if width > 1)
         self._start_columns, column = [], 0
         for name, width in self.start:
             self._start_columns.append((name, column, width))
@@ -95,17 +102,23 @@ class CompiledStep:
         return info
 
     # ----- reading a kernel's output ----------------------------------------------------------
-    def single(self, out: np.ndarray):
-        """``(observation, reward, terminated, info)`` of a one-row output (j, 1), as MechEnv.step returns them."""
-        values = out.ravel().tolist()
+    def single(self, out: np.ndarray, reset: bool = False):
+        """``(observation, reward, terminated, info)`` of a one-row output (j, 1), as MechEnv.step (or,
+        with ``reset``, MechEnv.reset: no reward terms) returns them."""
+        flat = out.reshape(-1)
+        values = flat.tolist()
         bad = values[2] != 0.0
         info = {"numerical_error": bad}
-        if not bad:  # a failed step has no reward terms
-            for i, name in enumerate(self.terms):
-                info["reward_" + name] = values[3 + i]
-        for name, row, width, kind in self._info_rows:
-            info[name] = kind(values[row]) if width == 1 else out[row:row + width, 0].copy()
-        return out[self.observation_rows, 0].astype(np.float32), values[0], values[1] != 0.0, info
+        if not (bad or reset):  # a failed step has no reward terms
+            info.update(zip(self._term_keys, values[3:3 + len(self._term_keys)]))
+        info.update(zip(self._info_names, self._info_values(values)))
+        for name in self._bool_names:
+            info[name] = info[name] != 0.0
+        for name in self._int_names:
+            info[name] = int(info[name])
+        for name, row, width in self._vectors:
+            info[name] = flat[row:row + width]  # a view of this step's own output array
+        return flat[self.observation_rows].astype(np.float32), values[0], values[1] != 0.0, info
 
     def batched(self, out: np.ndarray):
         """``(reward, terminated, numerical_error, terms, info, observations)`` of an output (j, B),
@@ -125,6 +138,14 @@ class CompiledStep:
         return out[0], out[1] != 0.0, out[2] != 0.0, terms, info, observations
 
 
+class CompiledStep:
+    """A task's compiled kernels with its parameters: ``step`` and ``begin`` (module docstring)."""
+
+    def __init__(self, step, begin, parameters, layout: Layout):
+        self.step, self.begin, self.layout = step, begin, layout
+        self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)
+
+
 # ----- pieces every kernel uses (compiled into it) ----------------------------------------------
 @inline
 def nonfinite_rows(actions) -> int:
@@ -139,16 +160,23 @@ def nonfinite_rows(actions) -> int:
 
 
 @inline
+def clipped(actions):
+    """The actions (B, m) clipped to [-1, 1], as columns (m, B)."""
+    a = np.empty((actions.shape[1], actions.shape[0]))
+    for r in range(actions.shape[0]):
+        for j in range(actions.shape[1]):
+            a[j, r] = clip(actions[r, j], -1.0, 1.0)
+    return a
+
+
+@inline
 def columns(states, actions):
     """The states (B, n) as columns (n, B), the clipped actions (B, m) as columns (m, B)."""
     x = np.empty((states.shape[1], states.shape[0]))
-    a = np.empty((actions.shape[1], actions.shape[0]))
     for r in range(states.shape[0]):
         for j in range(states.shape[1]):
             x[j, r] = states[r, j]
-        for j in range(actions.shape[1]):
-            a[j, r] = clip(actions[r, j], -1.0, 1.0)
-    return x, a
+    return x, clipped(actions)
 
 
 @inline

@@ -15,7 +15,7 @@ import numpy as np
 from mech_envs import arrays, validation
 from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.compiled import CompiledStep
+from mech_envs.envs.compiled import CompiledStep, Layout
 from mech_envs.render.gravitation import draw_heliocentric, draw_synodic, ellipse_points
 from mech_envs.systems.gravitation import (
     PLANETS,
@@ -60,9 +60,9 @@ class _ThrustTask(MechEnv):
 
     def step(self, action):
         out = super().step(action)
-        # the states themselves, mapped to picture points only when a frame is drawn: the synodic
-        # mapping of every step cost the Earth-Moon tasks ~25 µs a step, rendered or not
-        self._trail.append(self._state)
+        # the states themselves (copies: a compiled step changes the state in place), mapped to picture
+        # points only when a frame is drawn: the synodic mapping of every step cost ~25 µs, rendered or not
+        self._trail.append(self._state.copy())
         return out
 
     def reset(self, *, seed=None, options=None):
@@ -330,18 +330,11 @@ class KeplerTransferEnv(_ThrustTask):
             return None
         from mech_envs.envs import gravitation_fast
 
-        flags = ("is_success", "fell_into_sun", "escaped")
-        return CompiledStep(
-            gravitation_fast.kepler_transfer_step,
-            [self.system.gamma, self.max_thrust, self.dt, self.substeps, *self.target_orbit, self.a_tolerance, self.e_tolerance,
-             self.shaping_scale, self.fuel_weight, self.success_bonus, self.failure_penalty, self.sun_radius, self.escape_radius,
-             self.speed_scale, self.hohmann_delta_v, self.observation_bound],
-            memory=("delta_v", "a", "e", *flags), start=(("energy", 1), ("angular_momentum", 3), ("eccentricity_vector", 3)),
-            terms=("shaping", "fuel", "terminal"),
-            info=[("energy", 1, float), ("angular_momentum", 3, float), ("eccentricity_vector", 3, float), ("energy_drift", 1, float),
-                  ("angular_momentum_drift", 1, float), ("eccentricity_vector_drift", 1, float), ("a", 1, float), ("e", 1, float),
-                  ("delta_v", 1, float), ("hohmann_delta_v", 1, float)] + [(flag, 1, bool) for flag in flags],
-            observation_dim=9)
+        return CompiledStep(gravitation_fast.kepler_transfer_step, gravitation_fast.kepler_transfer_begin,
+                            [self.system.gamma, self.max_thrust, self.dt, self.substeps, *self.target_orbit, self.a_tolerance,
+                             self.e_tolerance, self.shaping_scale, self.fuel_weight, self.success_bonus, self.failure_penalty,
+                             self.sun_radius, self.escape_radius, self.speed_scale, self.hohmann_delta_v, self.observation_bound],
+                            KEPLER_TRANSFER_LAYOUT)
 
     def trail_point(self, state):
         return state[..., :3].copy()
@@ -410,11 +403,6 @@ class _EarthMoonTask(_ThrustTask):
 
     def trail_point(self, state):
         return self.system.to_synodic(state)[..., :3]
-
-    # the layout the compiled steps of both tasks share (mech_envs/envs/gravitation_fast.py)
-    _compiled_invariants = (("energy", 1), ("linear_momentum", 3), ("angular_momentum", 3), ("jacobi_constant", 1))
-    _compiled_invariant_info = ([(name, width, float) for name, width in _compiled_invariants]
-                                + [(f"{name}_drift", 1, float) for name, _ in _compiled_invariants])
 
     def _compiled_system_parameters(self):
         s = self.system
@@ -564,13 +552,9 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
             return None
         from mech_envs.envs import gravitation_fast
 
-        return CompiledStep(
-            gravitation_fast.station_keeping_step,
-            [*self._compiled_system_parameters(), float(self.l1[0]), self.radius, self.fuel_weight, self.mean_motion, self.observation_bound],
-            memory=("delta_v", "distance_from_l1", "collided", "worst_distance"), start=self._compiled_invariants, terms=("held", "fuel"),
-            info=[*self._compiled_invariant_info, ("distance_from_l1", 1, float), ("delta_v", 1, float), ("collided", 1, bool),
-                  ("is_success", 1, bool)],
-            observation_dim=6)
+        return CompiledStep(gravitation_fast.station_keeping_step, gravitation_fast.station_keeping_begin,
+                            [*self._compiled_system_parameters(), float(self.l1[0]), self.radius, self.fuel_weight, self.mean_motion,
+                             self.observation_bound], STATION_KEEPING_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
@@ -783,17 +767,34 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
             return None
         from mech_envs.envs import gravitation_fast
 
-        return CompiledStep(
-            gravitation_fast.three_body_transfer_step,
-            [*self._compiled_system_parameters(), self.shaping_scale, self.jacobi_scale, self.jacobi_target, self.fuel_weight,
-             self.capture_reward, self.failure_penalty, self.capture_radius, self.escape_distance, self.hold_steps, self.jacobi_l1,
-             self.observation_bound],
-            memory=("delta_v", "distance_from_moon", "moon_energy", "collided", "escaped", "held"), start=self._compiled_invariants,
-            terms=("shaping", "fuel", "terminal"),
-            info=[*self._compiled_invariant_info, ("distance_from_moon", 1, float), ("moon_energy", 1, float), ("captured_steps", 1, int),
-                  ("delta_v", 1, float), ("collided", 1, bool), ("escaped", 1, bool), ("is_success", 1, bool)],
-            observation_dim=8)
+        return CompiledStep(gravitation_fast.three_body_transfer_step, gravitation_fast.three_body_transfer_begin,
+                            [*self._compiled_system_parameters(), self.shaping_scale, self.jacobi_scale, self.jacobi_target,
+                             self.fuel_weight, self.capture_reward, self.failure_penalty, self.capture_radius, self.escape_distance,
+                             self.hold_steps, self.jacobi_l1, self.observation_bound], THREE_BODY_TRANSFER_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])
         return draw_synodic(primaries, self.moon, self.capture_radius, self.system.to_synodic(state)[:3], self.trail())
+
+
+_FLAGS = ("is_success", "fell_into_sun", "escaped")
+KEPLER_TRANSFER_LAYOUT = Layout(
+    memory=("delta_v", "a", "e", *_FLAGS), start=(("energy", 1), ("angular_momentum", 3), ("eccentricity_vector", 3)),
+    terms=("shaping", "fuel", "terminal"),
+    info=[("energy", 1, float), ("angular_momentum", 3, float), ("eccentricity_vector", 3, float), ("energy_drift", 1, float),
+          ("angular_momentum_drift", 1, float), ("eccentricity_vector_drift", 1, float), ("a", 1, float), ("e", 1, float),
+          ("delta_v", 1, float), ("hohmann_delta_v", 1, float)] + [(flag, 1, bool) for flag in _FLAGS],
+    observation_dim=9)
+# what the Earth-Moon tasks' compiled steps report first: the N-body invariants and their drifts
+_NBODY_INVARIANTS = (("energy", 1), ("linear_momentum", 3), ("angular_momentum", 3), ("jacobi_constant", 1))
+_NBODY_INFO = [(name, width, float) for name, width in _NBODY_INVARIANTS] + [(f"{name}_drift", 1, float) for name, _ in _NBODY_INVARIANTS]
+STATION_KEEPING_LAYOUT = Layout(
+    memory=("delta_v", "distance_from_l1", "collided", "worst_distance"), start=_NBODY_INVARIANTS, terms=("held", "fuel"),
+    info=[*_NBODY_INFO, ("distance_from_l1", 1, float), ("delta_v", 1, float), ("collided", 1, bool), ("is_success", 1, bool)],
+    observation_dim=6)
+THREE_BODY_TRANSFER_LAYOUT = Layout(
+    memory=("delta_v", "distance_from_moon", "moon_energy", "collided", "escaped", "held"), start=_NBODY_INVARIANTS,
+    terms=("shaping", "fuel", "terminal"),
+    info=[*_NBODY_INFO, ("distance_from_moon", 1, float), ("moon_energy", 1, float), ("captured_steps", 1, int), ("delta_v", 1, float),
+          ("collided", 1, bool), ("escaped", 1, bool), ("is_success", 1, bool)],
+    observation_dim=8)

@@ -1,4 +1,4 @@
-"""Compiled steps of the gravitation tasks (:mod:`mech_envs.envs.compiled` says why and the contract).
+"""Compiled steps and starts of the gravitation tasks (:mod:`mech_envs.envs.compiled` says why and the contract).
 
 Each kernel is the fast path of its task's hooks in :mod:`mech_envs.envs.gravitation`, written per
 component in the hooks' order of operations; the hooks are the reference (tests/test_fast.py holds
@@ -14,7 +14,7 @@ import numpy as np
 
 from mech_envs import fast
 from mech_envs.envs import compiled
-from mech_envs.envs.compiled import accept_column, clip, columns, drift, drift3, finite_column, nonfinite_rows
+from mech_envs.envs.compiled import accept_column, clip, clipped, columns, drift, drift3, finite_column, nonfinite_rows
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import gravitation_fast as physics
 
@@ -138,6 +138,8 @@ def earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, subste
         b0, b1, b2, fraction[r] = thrust(a[0, r], a[1, r], a[2, r])
         for i in range(3):
             u[r, i] = max_thrust * ((frame[r, 6 + i] * b0 + frame[r, 9 + i] * b1) + frame[r, 12 + i] * b2)
+    if count < physics.LANES:  # a single env: row by row, not a padded block
+        return physics.three_body_rows(states.copy(), u, gm0, gm1, gm2, dt, substeps), fraction
     x = physics._pack(states, u)
     physics.three_body_blocks(x, gm0, gm1, gm2, dt, substeps)
     return physics._unpack(x, count), fraction
@@ -174,6 +176,111 @@ def write_invariants(out, row, s, r, f, m0, m1, m2, g, gm0, gm1, start):
     return c
 
 
+@inline
+def no_reward(out, r, terms):
+    """A start's reward, flags and reward terms: all 0."""
+    for j in range(3 + terms):
+        out[j, r] = 0.0
+
+
+@inline
+def kepler_outcome(memory, r, conic, a_star, e_star, a_tol, e_tol, sun_radius, escape_radius):
+    """``KeplerTransferEnv.outcome`` of a state's conic into memory columns 1-5 (a, e, is_success,
+    fell_into_sun, escaped)."""
+    rn, semi_major, e, closest = conic[0], conic[1], conic[5], conic[6]
+    memory[r, 1], memory[r, 2] = semi_major, e
+    memory[r, 3] = abs(semi_major - a_star) < a_tol and abs(e - e_star) < e_tol
+    memory[r, 4], memory[r, 5] = closest < sun_radius, rn > escape_radius
+
+
+@inline
+def kepler_invariants(s0, s1, s2, s3, s4, s5, rn, gamma):
+    """``TwoBody`` energy and angular momentum ``r x v``."""
+    return 0.5 * ((s3 * s3 + s4 * s4) + s5 * s5) - gamma / rn, s1 * s5 - s2 * s4, s2 * s3 - s0 * s5, s0 * s4 - s1 * s3
+
+
+@inline
+def kepler_report(out, r, states, memory, start, p):
+    """Rows 6-31 of KeplerTransferEnv's output for row ``r``: invariants, drifts, task info, observation."""
+    gamma, dt, a_star, e_star, speed_scale, hohmann, bound = p[0], p[2], p[4], p[5], p[14], p[15], p[16]
+    s0, s1, s2, s3, s4, s5 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5]
+    rn, _, ex, ey, ez, e, _ = physics._conic(s0, s1, s2, s3, s4, s5, gamma, dt)
+    energy, h1, h2, h3 = kepler_invariants(s0, s1, s2, s3, s4, s5, rn, gamma)
+    out[6, r], out[7, r], out[8, r], out[9, r], out[10, r], out[11, r], out[12, r] = energy, h1, h2, h3, ex, ey, ez
+    out[13, r] = drift(energy, start[r, 0])
+    out[14, r] = drift3(h1, h2, h3, start[r, 1], start[r, 2], start[r, 3])
+    out[15, r] = drift3(ex, ey, ez, start[r, 4], start[r, 5], start[r, 6])
+    out[16, r], out[17, r], out[18, r], out[19, r] = memory[r, 1], memory[r, 2], memory[r, 0], hohmann  # a, e, Δv
+    out[20, r], out[21, r], out[22, r] = memory[r, 3], memory[r, 4], memory[r, 5]  # is_success, fell_into_sun, escaped
+    c, s = radial_direction(s0, s1)
+    inverse_a = 2.0 / rn - ((s3 * s3 + s4 * s4) + s5 * s5) / gamma
+    out[23, r] = clip((s0 * c + s1 * s) / a_star - 1.0, -bound, bound)
+    out[24, r] = clip(s2 / a_star, -bound, bound)
+    out[25, r] = clip((s3 * c + s4 * s) / speed_scale, -bound, bound)
+    out[26, r] = clip((s4 * c - s3 * s) / speed_scale, -bound, bound)
+    out[27, r] = clip(s5 / speed_scale, -bound, bound)
+    out[28, r] = clip(a_star * inverse_a - 1.0, -bound, bound)
+    out[29, r] = clip(e - e_star, -bound, bound)
+    out[30, r] = clip(ex * c + ey * s, -bound, bound)
+    out[31, r] = clip(ey * c - ex * s, -bound, bound)
+
+
+@inline
+def start_invariants(start, r, s, f, m0, m1, m2, g, gm0, gm1):
+    """The N-body invariants at reset of row ``r``: energy, P, L, C."""
+    energy, p0, p1, p2, l0, l1, l2 = three_body_invariants(s, r, m0, m1, m2, g)
+    start[r, 0], start[r, 1], start[r, 2], start[r, 3] = energy, p0, p1, p2
+    start[r, 4], start[r, 5], start[r, 6], start[r, 7] = l0, l1, l2, jacobi_constant(s, r, f, gm0, gm1)
+
+
+@inline
+def station_reading(states, r, frame, l1x, gm0, gm1, radius0, radius1, dt):
+    """``ThreeBodyStationKeepingEnv.offset`` (synodic, relative to L1), its distance and the collision test."""
+    d0, d1, d2, d3, d4, d5 = synodic_craft(states, r, frame)
+    d0 = d0 - l1x
+    earth, moon = closest_approaches(states, r, gm0, gm1, dt)
+    return d0, d1, d2, d3, d4, d5, math.sqrt((d0 * d0 + d1 * d1) + d2 * d2), earth < radius0 or moon < radius1
+
+
+@inline
+def station_report(out, r, states, memory, start, frame, offset, terminated, p):
+    """Rows 5-26 of ThreeBodyStationKeepingEnv's output for row ``r``."""
+    m0, m1, m2, g, gm0, gm1, radius, mean_motion, bound = p[0], p[1], p[2], p[3], p[4], p[5], p[13], p[15], p[16]
+    write_invariants(out, 5, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
+    out[17, r], out[18, r], out[19, r] = memory[r, 1], memory[r, 0], memory[r, 2]
+    out[20, r] = memory[r, 3] <= radius and not terminated
+    scale = radius * mean_motion
+    out[21, r], out[22, r], out[23, r] = clip(offset[0] / radius, -bound, bound), clip(offset[1] / radius, -bound, bound), clip(offset[2] / radius, -bound, bound)
+    out[24, r], out[25, r], out[26, r] = clip(offset[3] / scale, -bound, bound), clip(offset[4] / scale, -bound, bound), clip(offset[5] / scale, -bound, bound)
+
+
+@inline
+def transfer_reading(states, r, frame, gm0, gm1, radius0, radius1, dt, escape_distance, capture_radius):
+    """``ThreeBodyTransferEnv.readings``: distance and two-body energy about the Moon, collided, escaped,
+    and whether that is a capture."""
+    d, energy = moon_relative(states, r, gm1)
+    earth, moon = closest_approaches(states, r, gm0, gm1, dt)
+    e0, e1, e2 = states[r, 6] - frame[r, 0], states[r, 7] - frame[r, 1], states[r, 8] - frame[r, 2]
+    escaped = math.sqrt((e0 * e0 + e1 * e1) + e2 * e2) > escape_distance
+    return d, energy, earth < radius0 or moon < radius1, escaped, d < capture_radius and energy < 0
+
+
+@inline
+def transfer_report(out, r, states, memory, start, frame, energy, p):
+    """Rows 6-32 of ThreeBodyTransferEnv's output for row ``r``; returns the Jacobi constant."""
+    m0, m1, m2, g, gm0, gm1 = p[0], p[1], p[2], p[3], p[4], p[5]
+    capture_radius, hold_steps, jacobi_l1, bound = p[18], p[20], p[21], p[22]
+    c = write_invariants(out, 6, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
+    out[18, r], out[19, r], out[20, r], out[21, r] = memory[r, 1], memory[r, 2], memory[r, 5], memory[r, 0]
+    out[22, r], out[23, r], out[24, r] = memory[r, 3], memory[r, 4], memory[r, 5] >= hold_steps
+    synodic = synodic_craft(states, r, frame)
+    for j in range(6):
+        out[25 + j, r] = clip(synodic[j], -bound, bound)
+    out[31, r] = clip(c - jacobi_l1, -bound, bound)
+    out[32, r] = clip(energy / (gm1 / capture_radius), -bound, bound)
+    return c
+
+
 def _kernels(cache_key):
     """The kernels, as closures over ``cache_key``: a :func:`mech_envs.fast.stamp` of the code they
     compile in from other files (the systems' RK4 and conics, the shared pieces)."""
@@ -188,8 +295,7 @@ def _kernels(cache_key):
         if bad_actions:
             return bad_actions
         gamma, max_thrust, dt, substeps, a_star, e_star, a_tol, e_tol = p[0], p[1], p[2], int(p[3]), p[4], p[5], p[6], p[7]
-        shaping_scale, fuel_weight, success_bonus, failure_penalty = p[8], p[9], p[10], p[11]
-        sun_radius, escape_radius, speed_scale, hohmann, bound = p[12], p[13], p[14], p[15], p[16]
+        shaping_scale, fuel_weight, success_bonus, failure_penalty, sun_radius, escape_radius = p[8], p[9], p[10], p[11], p[12], p[13]
         count = states.shape[0]
         x, a = columns(states, actions)
         u = np.empty((3, count))
@@ -212,52 +318,48 @@ def _kernels(cache_key):
                 bad = too_coarse(max(closest, sun_radius), gamma, h)
             accept_column(states, x, r, bad)
             s0, s1, s2, s3, s4, s5 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5]
-            rn, semi_major, ex, ey, ez, e, closest = physics._conic(s0, s1, s2, s3, s4, s5, gamma, dt)
+            conic = physics._conic(s0, s1, s2, s3, s4, s5, gamma, dt)
+            rn, semi_major, e, closest = conic[0], conic[1], conic[5], conic[6]
             success = abs(semi_major - a_star) < a_tol and abs(e - e_star) < e_tol
-            sun, escaped = closest < sun_radius, rn > escape_radius
             shaping = kepler_potential(rn, s3, s4, s5, e, gamma, a_star, e_star, shaping_scale) - before[r]
             fuel = -fuel_weight * max_thrust * fraction[r] * dt
-            terminal = success_bonus * success - failure_penalty * (sun or escaped)
+            terminal = success_bonus * success - failure_penalty * (closest < sun_radius or rn > escape_radius)
             if not bad:
                 memory[r, 0] = memory[r, 0] + max_thrust * fraction[r] * dt
-                memory[r, 1], memory[r, 2], memory[r, 3], memory[r, 4], memory[r, 5] = semi_major, e, success, sun, escaped
+                kepler_outcome(memory, r, conic, a_star, e_star, a_tol, e_tol, sun_radius, escape_radius)
             terminated = bad or memory[r, 3] != 0.0 or memory[r, 4] != 0.0 or memory[r, 5] != 0.0
-            energy = 0.5 * ((s3 * s3 + s4 * s4) + s5 * s5) - gamma / rn
-            h1, h2, h3 = s1 * s5 - s2 * s4, s2 * s3 - s0 * s5, s0 * s4 - s1 * s3
             out[0, r] = 0.0 if bad else (shaping + fuel) + terminal
             out[1, r], out[2, r], out[3, r], out[4, r], out[5, r] = terminated, bad, shaping, fuel, terminal
-            out[6, r], out[7, r], out[8, r], out[9, r], out[10, r], out[11, r], out[12, r] = energy, h1, h2, h3, ex, ey, ez
-            out[13, r] = drift(energy, start[r, 0])
-            out[14, r] = drift3(h1, h2, h3, start[r, 1], start[r, 2], start[r, 3])
-            out[15, r] = drift3(ex, ey, ez, start[r, 4], start[r, 5], start[r, 6])
-            out[16, r], out[17, r], out[18, r], out[19, r] = memory[r, 1], memory[r, 2], memory[r, 0], hohmann  # a, e, Δv
-            out[20, r], out[21, r], out[22, r] = memory[r, 3], memory[r, 4], memory[r, 5]  # is_success, fell_into_sun, escaped
-            c, s = radial_direction(s0, s1)
-            inverse_a = 2.0 / rn - ((s3 * s3 + s4 * s4) + s5 * s5) / gamma
-            out[23, r] = clip((s0 * c + s1 * s) / a_star - 1.0, -bound, bound)
-            out[24, r] = clip(s2 / a_star, -bound, bound)
-            out[25, r] = clip((s3 * c + s4 * s) / speed_scale, -bound, bound)
-            out[26, r] = clip((s4 * c - s3 * s) / speed_scale, -bound, bound)
-            out[27, r] = clip(s5 / speed_scale, -bound, bound)
-            out[28, r] = clip(a_star * inverse_a - 1.0, -bound, bound)
-            out[29, r] = clip(e - e_star, -bound, bound)
-            out[30, r] = clip(ex * c + ey * s, -bound, bound)
-            out[31, r] = clip(ey * c - ex * s, -bound, bound)
+            kepler_report(out, r, states, memory, start, p)
         return 0
+
+    def kepler_transfer_begin(states, memory, start, p, out):
+        """KeplerTransferEnv's reset of every row."""
+        cache_key  # noqa: B018
+        gamma, dt, a_star, e_star, a_tol, e_tol, sun_radius, escape_radius = p[0], p[2], p[4], p[5], p[6], p[7], p[12], p[13]
+        for r in range(states.shape[0]):
+            s0, s1, s2, s3, s4, s5 = states[r, 0], states[r, 1], states[r, 2], states[r, 3], states[r, 4], states[r, 5]
+            conic = physics._conic(s0, s1, s2, s3, s4, s5, gamma, dt)
+            memory[r, 0] = 0.0
+            kepler_outcome(memory, r, conic, a_star, e_star, a_tol, e_tol, sun_radius, escape_radius)
+            start[r, 0], start[r, 1], start[r, 2], start[r, 3] = kepler_invariants(s0, s1, s2, s3, s4, s5, conic[0], gamma)
+            start[r, 4], start[r, 5], start[r, 6] = conic[2], conic[3], conic[4]
+            no_reward(out, r, 3)
+            kepler_report(out, r, states, memory, start, p)
 
     def station_keeping_step(states, memory, start, actions, p, out):
         """ThreeBodyStationKeepingEnv's step.  p: m1, m2, m3, G, G m1, G m2, G m3, max_thrust, dt,
         substeps, Earth radius, Moon radius, L1's x, radius, fuel_weight, mean motion, observation
         bound.  memory: delta_v, distance_from_l1, collided, worst_distance; start: energy, linear
         momentum (3), angular momentum (3), Jacobi constant."""
-        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        cache_key  # noqa: B018
         bad_actions = nonfinite_rows(actions)
         if bad_actions:
             return bad_actions
-        m0, m1, m2, g, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], int(p[9])
-        radius0, radius1, l1x, radius, fuel_weight, mean_motion, bound = p[10], p[11], p[12], p[13], p[14], p[15], p[16]
+        m0, m1, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        radius0, radius1, l1x, radius, fuel_weight = p[10], p[11], p[12], p[13], p[14]
         count = states.shape[0]
-        _, a = columns(states, actions)
+        a = clipped(actions)
         frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
         new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
         h = dt / substeps
@@ -266,11 +368,8 @@ def _kernels(cache_key):
             bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
         physics.synodic_frame_rows(states, m0, m1, 3, frame)
         for r in range(count):
-            d0, d1, d2, d3, d4, d5 = synodic_craft(states, r, frame)
-            d0 = d0 - l1x  # the offset from L1
-            distance = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
-            earth, moon = closest_approaches(states, r, gm0, gm1, dt)
-            collided = earth < radius0 or moon < radius1
+            reading = station_reading(states, r, frame, l1x, gm0, gm1, radius0, radius1, dt)
+            distance, collided = reading[6], reading[7]
             held = 1.0 - 0.5 * min(distance / radius, 1.0)
             fuel = -fuel_weight * fraction[r]
             if not bad[r]:
@@ -279,13 +378,20 @@ def _kernels(cache_key):
             terminated = bad[r] or memory[r, 1] > radius or memory[r, 2] != 0.0
             out[0, r] = 0.0 if bad[r] else held + fuel
             out[1, r], out[2, r], out[3, r], out[4, r] = terminated, bad[r], held, fuel
-            write_invariants(out, 5, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
-            out[17, r], out[18, r], out[19, r] = memory[r, 1], memory[r, 0], memory[r, 2]
-            out[20, r] = memory[r, 3] <= radius and not terminated
-            scale = radius * mean_motion
-            out[21, r], out[22, r], out[23, r] = clip(d0 / radius, -bound, bound), clip(d1 / radius, -bound, bound), clip(d2 / radius, -bound, bound)
-            out[24, r], out[25, r], out[26, r] = clip(d3 / scale, -bound, bound), clip(d4 / scale, -bound, bound), clip(d5 / scale, -bound, bound)
+            station_report(out, r, states, memory, start, frame, reading, terminated, p)
         return 0
+
+    def station_keeping_begin(states, memory, start, p, out):
+        """ThreeBodyStationKeepingEnv's reset of every row."""
+        cache_key  # noqa: B018
+        m0, m1, m2, g, gm0, gm1, dt, radius0, radius1, l1x = p[0], p[1], p[2], p[3], p[4], p[5], p[8], p[10], p[11], p[12]
+        frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((states.shape[0], 18)))
+        for r in range(states.shape[0]):
+            reading = station_reading(states, r, frame, l1x, gm0, gm1, radius0, radius1, dt)
+            memory[r, 0], memory[r, 1], memory[r, 2], memory[r, 3] = 0.0, reading[6], reading[7], reading[6]
+            start_invariants(start, r, states, frame, m0, m1, m2, g, gm0, gm1)
+            no_reward(out, r, 2)
+            station_report(out, r, states, memory, start, frame, reading, False, p)
 
     def three_body_transfer_step(states, memory, start, actions, p, out):
         """ThreeBodyTransferEnv's step.  p: m1, m2, m3, G, G m1, G m2, G m3, max_thrust, dt, substeps,
@@ -293,16 +399,15 @@ def _kernels(cache_key):
         capture_reward, failure_penalty, capture_radius, escape distance, hold_steps, C(L1),
         observation bound.  memory: delta_v, distance_from_moon, moon_energy, collided, escaped, held;
         start: energy, linear momentum (3), angular momentum (3), Jacobi constant."""
-        cache_key  # noqa: B018  (a cell of this closure: numba's cache key, see mech_envs.fast.stamp)
+        cache_key  # noqa: B018
         bad_actions = nonfinite_rows(actions)
         if bad_actions:
             return bad_actions
-        m0, m1, m2, g, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        m0, m1, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[4], p[5], p[6], p[7], p[8], int(p[9])
         radius0, radius1, shaping_scale, jacobi_scale, jacobi_target = p[10], p[11], p[12], p[13], p[14]
-        fuel_weight, capture_reward, failure_penalty, capture_radius, escape_distance = p[15], p[16], p[17], p[18], p[19]
-        hold_steps, jacobi_l1, bound = p[20], p[21], p[22]
+        fuel_weight, capture_reward, failure_penalty, capture_radius, escape_distance, hold_steps = p[15], p[16], p[17], p[18], p[19], p[20]
         count = states.shape[0]
-        _, a = columns(states, actions)
+        a = clipped(actions)
         frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
         before = np.empty(count)  # the potential Φ of the step's start
         for r in range(count):
@@ -316,33 +421,38 @@ def _kernels(cache_key):
             bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
         physics.synodic_frame_rows(states, m0, m1, 3, frame)
         for r in range(count):
-            d, energy = moon_relative(states, r, gm1)
-            earth, moon = closest_approaches(states, r, gm0, gm1, dt)
-            collided = earth < radius0 or moon < radius1
-            e0, e1, e2 = states[r, 6] - frame[r, 0], states[r, 7] - frame[r, 1], states[r, 8] - frame[r, 2]
-            escaped = math.sqrt((e0 * e0 + e1 * e1) + e2 * e2) > escape_distance
-            captured = d < capture_radius and energy < 0
-            c = write_invariants(out, 6, states, r, frame, m0, m1, m2, g, gm0, gm1, start)
-            shaping = (-shaping_scale * min(d, 2.0) - jacobi_scale * max(c - jacobi_target, 0.0)) - before[r]
-            fuel = -fuel_weight * max_thrust * fraction[r] * dt
-            terminal = capture_reward * captured - failure_penalty * (collided or escaped)
+            d, energy, collided, escaped, captured = transfer_reading(states, r, frame, gm0, gm1, radius0, radius1, dt, escape_distance,
+                                                                      capture_radius)
             if not bad[r]:
                 memory[r, 0] = memory[r, 0] + max_thrust * fraction[r] * dt
                 memory[r, 1], memory[r, 2], memory[r, 3], memory[r, 4] = d, energy, collided, escaped
                 memory[r, 5] = memory[r, 5] + 1 if captured else 0.0
             terminated = bad[r] or memory[r, 5] >= hold_steps or memory[r, 3] != 0.0 or memory[r, 4] != 0.0
+            c = transfer_report(out, r, states, memory, start, frame, energy, p)
+            shaping = (-shaping_scale * min(d, 2.0) - jacobi_scale * max(c - jacobi_target, 0.0)) - before[r]
+            fuel = -fuel_weight * max_thrust * fraction[r] * dt
+            terminal = capture_reward * captured - failure_penalty * (collided or escaped)
             out[0, r] = 0.0 if bad[r] else (shaping + fuel) + terminal
             out[1, r], out[2, r], out[3, r], out[4, r], out[5, r] = terminated, bad[r], shaping, fuel, terminal
-            out[18, r], out[19, r], out[20, r], out[21, r] = memory[r, 1], memory[r, 2], memory[r, 5], memory[r, 0]
-            out[22, r], out[23, r], out[24, r] = memory[r, 3], memory[r, 4], memory[r, 5] >= hold_steps
-            synodic = synodic_craft(states, r, frame)
-            for j in range(6):
-                out[25 + j, r] = clip(synodic[j], -bound, bound)
-            out[31, r] = clip(c - jacobi_l1, -bound, bound)
-            out[32, r] = clip(energy / (gm1 / capture_radius), -bound, bound)
         return 0
 
-    return njit(kepler_transfer_step), njit(station_keeping_step), njit(three_body_transfer_step)
+    def three_body_transfer_begin(states, memory, start, p, out):
+        """ThreeBodyTransferEnv's reset of every row."""
+        cache_key  # noqa: B018
+        m0, m1, m2, g, gm0, gm1, dt, radius0, radius1 = p[0], p[1], p[2], p[3], p[4], p[5], p[8], p[10], p[11]
+        capture_radius, escape_distance = p[18], p[19]
+        frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((states.shape[0], 18)))
+        for r in range(states.shape[0]):
+            d, energy, collided, escaped, _ = transfer_reading(states, r, frame, gm0, gm1, radius0, radius1, dt, escape_distance,
+                                                               capture_radius)
+            memory[r, 0], memory[r, 1], memory[r, 2], memory[r, 3], memory[r, 4], memory[r, 5] = 0.0, d, energy, collided, escaped, 0.0
+            start_invariants(start, r, states, frame, m0, m1, m2, g, gm0, gm1)
+            no_reward(out, r, 3)
+            transfer_report(out, r, states, memory, start, frame, energy, p)
+
+    return (njit(kepler_transfer_step), njit(kepler_transfer_begin), njit(station_keeping_step), njit(station_keeping_begin),
+            njit(three_body_transfer_step), njit(three_body_transfer_begin))
 
 
-kepler_transfer_step, station_keeping_step, three_body_transfer_step = _kernels(stamp(physics, compiled, fast))
+(kepler_transfer_step, kepler_transfer_begin, station_keeping_step, station_keeping_begin,
+ three_body_transfer_step, three_body_transfer_begin) = _kernels(stamp(physics, compiled, fast))

@@ -14,7 +14,7 @@ import numpy as np
 from mech_envs import arrays, rotations, validation
 from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.compiled import CompiledStep
+from mech_envs.envs.compiled import CompiledStep, Layout
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum, draw_wedge
 from mech_envs.systems.sliding_wedge import SlidingWedge
 from mech_envs.systems.spherical_pendulum import SphericalPendulum
@@ -142,14 +142,9 @@ class SlidingWedgeEnv(MechEnv):
         from mech_envs.envs import lagrangian_family_fast
 
         s = self.system
-        return CompiledStep(
-            lagrangian_family_fast.sliding_wedge_step,
-            [self.max_accel, self.dt, self.substeps, s._g_sin, s._cos, np.sin(s.angle), s.incline_length, s.height, s.mass, s.gravity,
-             self.velocity_scale, self.action_cost, float(self.observation_space.high[0])],
-            memory=("target",), start=(("energy", 1), ("wedge_frame_energy", 1)), terms=("tracking", "action"),
-            info=(("energy", 1, float), ("wedge_frame_energy", 1, float), ("energy_drift", 1, float), ("wedge_frame_energy_drift", 1, float),
-                  ("position_error", 1, float), ("is_success", 1, bool)),
-            observation_dim=3)
+        return CompiledStep(lagrangian_family_fast.sliding_wedge_step, lagrangian_family_fast.sliding_wedge_begin,
+                            [self.max_accel, self.dt, self.substeps, s._g_sin, s._cos, np.sin(s.angle), s.incline_length, s.height, s.mass,
+                             s.gravity, self.velocity_scale, self.action_cost, float(self.observation_space.high[0])], SLIDING_WEDGE_LAYOUT)
 
     def render_frame(self, state):
         s = self.system
@@ -293,15 +288,21 @@ class SphericalPendulumEnv(MechEnv):
         from mech_envs.envs import lagrangian_family_fast
 
         s = self.system
-        return CompiledStep(
-            lagrangian_family_fast.spherical_pendulum_step,
-            [self.max_torque, self.dt, self.substeps, s.mass, s.gravity, s.stabilization, s.length, self.natural_rate,
-             self.constraint_tolerance, self.observation_bound],
-            memory=(), start=(("energy", 1), ("angular_momentum_z", 1)), terms=("tilt", "rate", "action"),
-            info=(("energy", 1, float), ("angular_momentum_z", 1, float), ("energy_drift", 1, float), ("angular_momentum_z_drift", 1, float),
-                  ("tilt", 1, float), ("constraint_error", 1, float), ("is_success", 1, bool)),
-            observation_dim=6)
+        return CompiledStep(lagrangian_family_fast.spherical_pendulum_step, lagrangian_family_fast.spherical_pendulum_begin,
+                            [self.max_torque, self.dt, self.substeps, s.mass, s.gravity, s.stabilization, s.length, self.natural_rate,
+                             self.constraint_tolerance, self.observation_bound], SPHERICAL_PENDULUM_LAYOUT)
 
     def render_frame(self, state):
         trail = np.array(self._trail)[-self.trail_length:] if self.trail_length else None
         return draw_spherical_pendulum(state, self.system.length, trail)
+
+
+SLIDING_WEDGE_LAYOUT = Layout(memory=("target",), start=(("energy", 1), ("wedge_frame_energy", 1)), terms=("tracking", "action"),
+                              info=(("energy", 1, float), ("wedge_frame_energy", 1, float), ("energy_drift", 1, float),
+                                    ("wedge_frame_energy_drift", 1, float), ("position_error", 1, float), ("is_success", 1, bool)),
+                              observation_dim=3)
+SPHERICAL_PENDULUM_LAYOUT = Layout(memory=(), start=(("energy", 1), ("angular_momentum_z", 1)), terms=("tilt", "rate", "action"),
+                                   info=(("energy", 1, float), ("angular_momentum_z", 1, float), ("energy_drift", 1, float),
+                                         ("angular_momentum_z_drift", 1, float), ("tilt", 1, float), ("constraint_error", 1, float),
+                                         ("is_success", 1, bool)),
+                                   observation_dim=6)

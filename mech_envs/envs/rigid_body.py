@@ -12,7 +12,7 @@ import numpy as np
 from mech_envs import arrays, rotations, validation
 from mech_envs import fast as fast_path
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.compiled import CompiledStep
+from mech_envs.envs.compiled import CompiledStep, Layout
 from mech_envs.render.rigid_body import draw_box_body, draw_top
 from mech_envs.systems.rigid_body import RigidBody
 
@@ -190,14 +190,15 @@ class IntermediateAxisEnv(_RigidBodyTask):
         from mech_envs.envs import rigid_body_fast
 
         i1, i2, i3 = self.system.inertia
-        return CompiledStep(
-            rigid_body_fast.intermediate_axis_step,
-            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.max_angle, self.min_spin, self.success_angle,
-             self.action_cost, self.observation_bound],
-            memory=("worst_angle", "spin_angle"), start=(("energy", 1), ("angular_momentum", 3)), terms=("alignment", "action"),
-            info=(("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float),
-                  ("spin_angle", 1, float), ("is_success", 1, bool)),
-            observation_dim=3)
+        return CompiledStep(rigid_body_fast.intermediate_axis_step, rigid_body_fast.intermediate_axis_begin,
+                            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.max_angle, self.min_spin,
+                             self.success_angle, self.action_cost, self.observation_bound], INTERMEDIATE_AXIS_LAYOUT)
+
+
+_FREE_BODY_INVARIANTS = (("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float))
+INTERMEDIATE_AXIS_LAYOUT = Layout(memory=("worst_angle", "spin_angle"), start=(("energy", 1), ("angular_momentum", 3)),
+                                  terms=("alignment", "action"),
+                                  info=(*_FREE_BODY_INVARIANTS, ("spin_angle", 1, float), ("is_success", 1, bool)), observation_dim=3)
 
 
 class NutationDampingEnv(_RigidBodyTask):
@@ -307,13 +308,13 @@ class NutationDampingEnv(_RigidBodyTask):
         from mech_envs.envs import rigid_body_fast
 
         i1, i2, i3 = self.system.inertia
-        return CompiledStep(
-            rigid_body_fast.nutation_damping_step,
-            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.action_cost, self.success_rate, self.observation_bound],
-            memory=(), start=(("energy", 1), ("angular_momentum", 3)), terms=("nutation", "action"),
-            info=(("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float),
-                  ("transverse_rate", 1, float), ("is_success", 1, bool)),
-            observation_dim=3)
+        return CompiledStep(rigid_body_fast.nutation_damping_step, rigid_body_fast.nutation_damping_begin,
+                            [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.action_cost, self.success_rate,
+                             self.observation_bound], NUTATION_DAMPING_LAYOUT)
+
+
+NUTATION_DAMPING_LAYOUT = Layout(memory=(), start=(("energy", 1), ("angular_momentum", 3)), terms=("nutation", "action"),
+                                 info=(*_FREE_BODY_INVARIANTS, ("transverse_rate", 1, float), ("is_success", 1, bool)), observation_dim=3)
 
 
 def euler_quaternion(phi, theta, psi) -> np.ndarray:
@@ -515,15 +516,16 @@ class HeavyTopEnv(MechEnv):
         from mech_envs.envs import rigid_body_fast
 
         s = self.system
-        invariants = ("energy", "angular_momentum_z", "spin")
-        return CompiledStep(
-            rigid_body_fast.heavy_top_step,
-            [*s.inertia, s.mgR, self.max_torque, self.dt, self.substeps, self.target_inclination, self.theta_scale, self.rate_scale,
-             self.spin_rate, self.fall_inclination, self.action_cost, float(self.observation_space.high[0])],
-            memory=(), start=[(name, 1) for name in invariants], terms=("precession", "action"),
-            info=[(name, 1, float) for name in invariants] + [(f"{name}_drift", 1, float) for name in invariants]
-                 + [("inclination", 1, float), ("is_success", 1, bool)],
-            observation_dim=4)
+        return CompiledStep(rigid_body_fast.heavy_top_step, rigid_body_fast.heavy_top_begin,
+                            [*s.inertia, s.mgR, self.max_torque, self.dt, self.substeps, self.target_inclination, self.theta_scale,
+                             self.rate_scale, self.spin_rate, self.fall_inclination, self.action_cost, float(self.observation_space.high[0])],
+                            HEAVY_TOP_LAYOUT)
 
     def render_frame(self, state):
         return draw_top(state, self.system.com_distance, radius=0.025, angular_momentum=self.system.angular_momentum(state))
+
+
+_TOP_INVARIANTS = ("energy", "angular_momentum_z", "spin")
+HEAVY_TOP_LAYOUT = Layout(memory=(), start=[(name, 1) for name in _TOP_INVARIANTS], terms=("precession", "action"),
+                          info=[(name, 1, float) for name in _TOP_INVARIANTS] + [(f"{name}_drift", 1, float) for name in _TOP_INVARIANTS]
+                          + [("inclination", 1, float), ("is_success", 1, bool)], observation_dim=4)

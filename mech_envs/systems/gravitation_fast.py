@@ -213,8 +213,36 @@ def _unpack(x, count):
     return out
 
 
+@njit
+def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
+    """:func:`three_body_blocks`' RK4, the same operations, row by row in place on ``rows`` (B, 18):
+    for fewer rows than a block (a single env), which would pad a block to :data:`LANES` rows."""
+    h = dt / substeps
+    g = 0.5 * h
+    w = h / 6.0
+    for r in range(rows.shape[0]):
+        p = (rows[r, 0], rows[r, 1], rows[r, 2], rows[r, 3], rows[r, 4], rows[r, 5], rows[r, 6], rows[r, 7], rows[r, 8])
+        v = (rows[r, 9], rows[r, 10], rows[r, 11], rows[r, 12], rows[r, 13], rows[r, 14], rows[r, 15], rows[r, 16], rows[r, 17])
+        ux, uy, uz = controls[r, 0], controls[r, 1], controls[r, 2]
+        for _ in range(substeps):
+            a1 = _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2)
+            v2 = _axpy9(v, g, a1)
+            a2 = _three_body_acceleration(_axpy9(p, g, v), ux, uy, uz, gm0, gm1, gm2)
+            v3 = _axpy9(v, g, a2)
+            a3 = _three_body_acceleration(_axpy9(p, g, v2), ux, uy, uz, gm0, gm1, gm2)
+            v4 = _axpy9(v, h, a3)
+            a4 = _three_body_acceleration(_axpy9(p, h, v3), ux, uy, uz, gm0, gm1, gm2)
+            p, v = _rk4_sum9(p, w, v, v2, v3, v4), _rk4_sum9(v, w, a1, a2, a3, a4)
+        for c in range(9):
+            rows[r, c], rows[r, 9 + c] = p[c], v[c]
+    return rows
+
+
 def integrate_three_body(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
-    """RK4 of the rows (B, 18) under the thrust (B, 3) on body 3, through :func:`three_body_blocks`."""
+    """RK4 of the rows (B, 18) under the thrust (B, 3) on body 3, through :func:`three_body_blocks`
+    (:func:`three_body_rows` for fewer rows than a block)."""
+    if rows.shape[0] < LANES:
+        return three_body_rows(np.array(rows, dtype=np.float64), np.ascontiguousarray(controls, dtype=np.float64), gm[0], gm[1], gm[2], dt, substeps)
     x = _pack(rows, controls)
     three_body_blocks(x, gm[0], gm[1], gm[2], dt, substeps)
     return _unpack(x, rows.shape[0])
