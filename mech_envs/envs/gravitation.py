@@ -268,7 +268,13 @@ class KeplerTransferEnv(_ThrustTask):
         # per row the periapsis argument and the true anomaly; the orbits for all rows at once (a
         # truncation resets every row of a vector env on the same step)
         a, e = self.start_orbit
-        omega, nu = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).T
+        draws = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).reshape(len(rngs), 2)
+        compiled = self.compiled_step() if fast_path.ENABLED else None
+        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+            from mech_envs.envs import gravitation_fast
+
+            return gravitation_fast.kepler_transfer_states(draws, compiled.parameters)
+        omega, nu = draws.T
         return state_from_elements(a, e, periapsis_argument=omega, true_anomaly=nu, gamma=self.system.gamma)
 
     def observe(self, state):
@@ -333,8 +339,8 @@ class KeplerTransferEnv(_ThrustTask):
         return CompiledStep(gravitation_fast.kepler_transfer_step, gravitation_fast.kepler_transfer_begin,
                             [self.system.gamma, self.max_thrust, self.dt, self.substeps, *self.target_orbit, self.a_tolerance,
                              self.e_tolerance, self.shaping_scale, self.fuel_weight, self.success_bonus, self.failure_penalty,
-                             self.sun_radius, self.escape_radius, self.speed_scale, self.hohmann_delta_v, self.observation_bound],
-                            KEPLER_TRANSFER_LAYOUT)
+                             self.sun_radius, self.escape_radius, self.speed_scale, self.hohmann_delta_v, self.observation_bound,
+                             *self.start_orbit], KEPLER_TRANSFER_LAYOUT)
 
     def trail_point(self, state):
         return state[..., :3].copy()
@@ -509,6 +515,11 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         # rng.uniform would draw them one after another (it computes low + (high - low) * rng.random())
         # — then the arithmetic and the frame change for all rows at once
         u = np.array([rng.random(7) for rng in rngs]).reshape(len(rngs), 7)
+        compiled = self.compiled_step() if fast_path.ENABLED else None
+        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+            from mech_envs.envs import gravitation_fast
+
+            return gravitation_fast.station_keeping_states(u, compiled.parameters)
         p, w = self.position_noise, self.velocity_noise
         phase = 0.0 + (2 * np.pi - 0.0) * u[:, 0]
         x = self.primaries_state(phase)
@@ -554,7 +565,7 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
 
         return CompiledStep(gravitation_fast.station_keeping_step, gravitation_fast.station_keeping_begin,
                             [*self._compiled_system_parameters(), float(self.l1[0]), self.radius, self.fuel_weight, self.mean_motion,
-                             self.observation_bound], STATION_KEEPING_LAYOUT)
+                             self.observation_bound, self.position_noise, self.velocity_noise], STATION_KEEPING_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
@@ -719,7 +730,13 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
 
     def sample_states(self, rngs):
         # per row the primaries' phase and the craft's angle; the states for all rows at once
-        phase, angle = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).T
+        draws = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).reshape(len(rngs), 2)
+        compiled = self.compiled_step() if fast_path.ENABLED else None
+        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+            from mech_envs.envs import gravitation_fast
+
+            return gravitation_fast.three_body_transfer_states(draws, compiled.parameters)
+        phase, angle = draws.T
         x = self.primaries_state(phase)
         r, v = self.system.positions(x), self.system.velocities(x)
         speed = np.sqrt(self.system.gm[0] / self.start_radius)
@@ -770,7 +787,7 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
         return CompiledStep(gravitation_fast.three_body_transfer_step, gravitation_fast.three_body_transfer_begin,
                             [*self._compiled_system_parameters(), self.shaping_scale, self.jacobi_scale, self.jacobi_target,
                              self.fuel_weight, self.capture_reward, self.failure_penalty, self.capture_radius, self.escape_distance,
-                             self.hold_steps, self.jacobi_l1, self.observation_bound], THREE_BODY_TRANSFER_LAYOUT)
+                             self.hold_steps, self.jacobi_l1, self.observation_bound, self.start_radius], THREE_BODY_TRANSFER_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])

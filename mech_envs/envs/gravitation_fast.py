@@ -128,6 +128,20 @@ def three_body_invariants(s, r, m0, m1, m2, g):
 
 
 @inline
+def craft_from_synodic(s, r, f, synodic):
+    """``NBody.from_synodic`` of the craft in row ``r``: placed at the co-rotating position and velocity
+    ``synodic`` (a 6-tuple) of the frame ``f[r]``."""
+    rho = [0.0, 0.0, 0.0]
+    for i in range(3):
+        rho[i] = (f[r, 6 + i] * synodic[0] + f[r, 9 + i] * synodic[1]) + f[r, 12 + i] * synodic[2]
+    o0, o1, o2 = f[r, 15], f[r, 16], f[r, 17]
+    spin = (o1 * rho[2] - o2 * rho[1], o2 * rho[0] - o0 * rho[2], o0 * rho[1] - o1 * rho[0])
+    for i in range(3):
+        s[r, 6 + i] = f[r, i] + rho[i]
+        s[r, 15 + i] = (((f[r, 6 + i] * synodic[3] + f[r, 9 + i] * synodic[4]) + f[r, 12 + i] * synodic[5]) + f[r, 3 + i]) + spin[i]
+
+
+@inline
 def earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps):
     """The thrust along the co-rotating axes of each state's frame (``_EarthMoonTask.control``) and
     the system's RK4: the stepped states (B, 18) and the thrust fractions."""
@@ -279,6 +293,21 @@ def transfer_report(out, r, states, memory, start, frame, energy, p):
     out[31, r] = clip(c - jacobi_l1, -bound, bound)
     out[32, r] = clip(energy / (gm1 / capture_radius), -bound, bound)
     return c
+
+
+@inline
+def circular_primaries_row(states, r, phase, m0, m1, g):
+    """``_EarthMoonTask.primaries_state`` into row ``r``: the primaries on their circular orbit of unit
+    separation at ``phase`` (``NBody.circular_primaries``), the craft at rest at the origin."""
+    n = math.sqrt(g * (m0 + m1) / 1.0**3)
+    c, s = math.cos(phase), math.sin(phase)
+    f0, f1 = -m1 / (m0 + m1) * 1.0, m0 / (m0 + m1) * 1.0
+    for j in range(18):
+        states[r, j] = 0.0
+    states[r, 0], states[r, 1], states[r, 2] = f0 * c, f0 * s, f0 * 0.0
+    states[r, 3], states[r, 4], states[r, 5] = f1 * c, f1 * s, f1 * 0.0
+    states[r, 9], states[r, 10], states[r, 11] = n * f0 * -s, n * f0 * c, n * f0 * 0.0
+    states[r, 12], states[r, 13], states[r, 14] = n * f1 * -s, n * f1 * c, n * f1 * 0.0
 
 
 def _kernels(cache_key):
@@ -450,9 +479,65 @@ def _kernels(cache_key):
             no_reward(out, r, 3)
             transfer_report(out, r, states, memory, start, frame, energy, p)
 
+    def kepler_transfer_states(draws, p):
+        """KeplerTransferEnv's initial states from the draws (B, 2) (periapsis argument, true
+        anomaly): ``state_from_elements`` of the start orbit in the ecliptic.  p as the step's, then
+        the start orbit's a and e (p[17], p[18])."""
+        cache_key  # noqa: B018
+        gamma, a, e = p[0], p[17], p[18]
+        states = np.empty((draws.shape[0], 6))
+        co, so, ci, si = math.cos(0.0), math.sin(0.0), math.cos(0.0), math.sin(0.0)
+        for r in range(draws.shape[0]):
+            omega, nu = draws[r, 0], draws[r, 1]
+            semi_latus = a * (1.0 - e * e)
+            radius = semi_latus / (1.0 + e * math.cos(nu))
+            speed = math.sqrt(gamma / semi_latus)
+            x, y, vx, vy = radius * math.cos(nu), radius * math.sin(nu), -speed * math.sin(nu), speed * (e + math.cos(nu))
+            cw, sw = math.cos(omega), math.sin(omega)
+            p0, p1, p2 = co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si
+            q0, q1, q2 = -co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si
+            states[r, 0], states[r, 1], states[r, 2] = x * p0 + y * q0, x * p1 + y * q1, x * p2 + y * q2
+            states[r, 3], states[r, 4], states[r, 5] = vx * p0 + vy * q0, vx * p1 + vy * q1, vx * p2 + vy * q2
+        return states
+
+    def station_keeping_states(draws, p):
+        """ThreeBodyStationKeepingEnv's initial states from the uniform draws (B, 7): the primaries'
+        phase, then the craft's offset from L1 in the co-rotating frame (``NBody.from_synodic``).
+        p as the step's, then position_noise, velocity_noise (p[17], p[18])."""
+        cache_key  # noqa: B018
+        m0, m1, g, l1x, mean_motion, noise_r, noise_v = p[0], p[1], p[3], p[12], p[15], p[17], p[18]
+        count = draws.shape[0]
+        states = np.empty((count, 18))
+        for r in range(count):
+            circular_primaries_row(states, r, 0.0 + (2 * math.pi - 0.0) * draws[r, 0], m0, m1, g)
+        frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
+        for r in range(count):
+            synodic = (l1x + (-noise_r + (noise_r - -noise_r) * draws[r, 1]), 0.0 + (-noise_r + (noise_r - -noise_r) * draws[r, 2]),
+                       0.0 + (-noise_r + (noise_r - -noise_r) * draws[r, 3]),
+                       0.0 + mean_motion * (-noise_v + (noise_v - -noise_v) * draws[r, 4]),
+                       0.0 + mean_motion * (-noise_v + (noise_v - -noise_v) * draws[r, 5]),
+                       0.0 + mean_motion * (-noise_v + (noise_v - -noise_v) * draws[r, 6]))
+            craft_from_synodic(states, r, frame, synodic)
+        return states
+
+    def three_body_transfer_states(draws, p):
+        """ThreeBodyTransferEnv's initial states from the draws (B, 2) (the primaries' phase, the
+        craft's angle): a prograde circular orbit of ``start_radius`` (p[23]) about the Earth."""
+        cache_key  # noqa: B018
+        m0, m1, g, gm0, start_radius = p[0], p[1], p[3], p[4], p[23]
+        states = np.empty((draws.shape[0], 18))
+        speed = math.sqrt(gm0 / start_radius)
+        for r in range(draws.shape[0]):
+            circular_primaries_row(states, r, draws[r, 0], m0, m1, g)
+            c, s = math.cos(draws[r, 1]), math.sin(draws[r, 1])
+            states[r, 6], states[r, 7], states[r, 8] = states[r, 0] + start_radius * c, states[r, 1] + start_radius * s, states[r, 2] + start_radius * 0.0
+            states[r, 15], states[r, 16], states[r, 17] = states[r, 9] + speed * -s, states[r, 10] + speed * c, states[r, 11] + speed * 0.0
+        return states
+
     return (njit(kepler_transfer_step), njit(kepler_transfer_begin), njit(station_keeping_step), njit(station_keeping_begin),
-            njit(three_body_transfer_step), njit(three_body_transfer_begin))
+            njit(three_body_transfer_step), njit(three_body_transfer_begin), njit(kepler_transfer_states), njit(station_keeping_states),
+            njit(three_body_transfer_states))
 
 
-(kepler_transfer_step, kepler_transfer_begin, station_keeping_step, station_keeping_begin,
- three_body_transfer_step, three_body_transfer_begin) = _kernels(stamp(physics, compiled, fast))
+(kepler_transfer_step, kepler_transfer_begin, station_keeping_step, station_keeping_begin, three_body_transfer_step,
+ three_body_transfer_begin, kepler_transfer_states, station_keeping_states, three_body_transfer_states) = _kernels(stamp(physics, compiled, fast))
