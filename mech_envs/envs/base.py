@@ -8,6 +8,7 @@ vector env can call the very same functions on ``(B, n)`` arrays.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import gymnasium as gym
@@ -30,6 +31,10 @@ class MechEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
+    #: how many of the episode's latest states :meth:`trail_states` keeps for the picture (kept only
+    #: with a render_mode: a frame can be drawn only then)
+    trail_length: int = 0
+
     def __init__(self, system: System, *, dt: float, substeps: int, max_control, render_mode: str | None = None):
         self.system = system
         self.dt = validation.positive("dt", dt)
@@ -47,6 +52,7 @@ class MechEnv(gym.Env):
         self._window = None
         self._derived: list[tuple[tuple, dict[str, np.ndarray]]] = []  # MechEnv.derived's memo
         self._compiled: CompiledStep | None = None  # the compiled step chosen at reset, if any
+        self._trail: deque = deque()
 
     # ----- task hooks ---------------------------------------------------------------------
     @property
@@ -136,6 +142,20 @@ class MechEnv(gym.Env):
         """An ``(H, W, 3) uint8`` picture of a state."""
         raise NotImplementedError
 
+    def trail_states(self) -> np.ndarray:
+        """The episode's latest states (k, n), oldest first, up to :attr:`trail_length`: what a picture
+        draws as the trail; empty without a render_mode, or where a frame is drawn from a state alone."""
+        return np.array(self._trail) if self._trail else np.zeros((0, self.system.state_dim))
+
+    def _shown(self) -> None:
+        """After a reset or step: keep the state for the trail and show it in the window."""
+        if self.render_mode is None:
+            return
+        if self.trail_length:
+            self._trail.append(self._state.copy())
+        if self.render_mode == "human":
+            self.render()
+
     def compiled_step(self) -> CompiledStep | None:
         """The fast path of the whole step — control, integration, reward, memory, termination,
         observation and info — as one compiled call (:mod:`mech_envs.envs.compiled`), built from the
@@ -207,12 +227,12 @@ class MechEnv(gym.Env):
         self._compiled = self.compiled_step() if fast_path.ENABLED else None
         if self._compiled is not None:
             return self._reset_compiled(state, parameters)
+        self._trail = deque(maxlen=self.trail_length)
         self._state = state
         self._start_invariants = self.invariants(self._state)
         self._memory = {**{k: np.asarray(v, dtype=np.float64) for k, v in parameters.items()}, **self.initial_memory(self._state)}
         self.use_episode(self._memory)
-        if self.render_mode == "human":
-            self.render()
+        self._shown()
         return self._observation(self._state), self._info(self._state, {}, False)
 
     def _reset_compiled(self, state: np.ndarray, parameters: dict[str, float]):
@@ -230,8 +250,8 @@ class MechEnv(gym.Env):
         compiled.begin(self._state_rows, self._memory_rows, self._start_rows, compiled.parameters, out)
         self._memory, self._start_invariants = layout.memory_views(self._memory_rows[0]), layout.start_views(self._start_rows[0])
         self.use_episode(self._memory)
-        if self.render_mode == "human":
-            self.render()
+        self._trail = deque(maxlen=self.trail_length)
+        self._shown()
         observation, _, _, info = layout.single(out, reset=True)
         return observation, info
 
@@ -245,8 +265,7 @@ class MechEnv(gym.Env):
         self._state, self._memory = state, memory
         if bad:  # the step was discarded: no reward terms, the last good state stays
             return self._observation(state), 0.0, True, False, self._info(state, {}, True, numerical_error=True)
-        if self.render_mode == "human":
-            self.render()
+        self._shown()
         return self._observation(state), float(reward), bool(terminated), False, self._info(state, terms, terminated)
 
     def _step_compiled(self, action):
@@ -259,8 +278,8 @@ class MechEnv(gym.Env):
         if compiled.step(self._state_rows, self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
             raise ValueError(f"action must be finite, got {a}")
         observation, reward, terminated, info = compiled.layout.single(out)
-        if self.render_mode == "human":
-            self.render()
+        if self.render_mode is not None:
+            self._shown()
         return observation, reward, terminated, False, info
 
     # ----- the batched step core, shared with mech_envs.vector and mech_envs.sb3 --------------

@@ -7,8 +7,6 @@ the tasks.  Both steer a spacecraft by a thrust acceleration whose magnitude is 
 
 from __future__ import annotations
 
-from collections import deque
-
 import gymnasium as gym
 import numpy as np
 
@@ -58,28 +56,15 @@ class _ThrustTask(MechEnv):
         """The Δv of the step, ``max_thrust · min(|action|, 1) · dt``, added up per episode."""
         return {**memory, "delta_v": memory["delta_v"] + self.max_thrust * self.thrust_fraction(action) * self.dt}
 
-    def step(self, action):
-        out = super().step(action)
-        # the states themselves (copies: a compiled step changes the state in place), mapped to picture
-        # points only when a frame is drawn: the synodic mapping of every step cost ~25 µs, rendered or not
-        self._trail.append(self._state.copy())
-        return out
-
-    def reset(self, *, seed=None, options=None):
-        self._trail = deque(maxlen=self.trail_length)
-        out = super().reset(seed=seed, options=options)
-        self._trail.append(self._state)
-        return out
-
     def trail_point(self, state: np.ndarray) -> np.ndarray:
         """The picture's point(s) (..., 3) of state(s) (..., n)."""
         raise NotImplementedError
 
     def trail(self) -> np.ndarray:
-        """The recent trail points (k, 3) of this env's episode; empty where the frame is drawn from a
-        state alone (a vector env renders sub-env states without stepping this env)."""
-        states = getattr(self, "_trail", ())
-        return self.trail_point(np.array(states)) if len(states) else np.zeros((0, 3))
+        """The recent trail points (k, 3) of this env's episode (:meth:`MechEnv.trail_states`, mapped to
+        picture points only when a frame is drawn: the synodic mapping cost ~25 µs a step)."""
+        states = self.trail_states()
+        return self.trail_point(states) if len(states) else np.zeros((0, 3))
 
 
 class KeplerTransferEnv(_ThrustTask):

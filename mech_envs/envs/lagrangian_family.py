@@ -6,8 +6,6 @@ The physics lives in :mod:`mech_envs.systems.sliding_wedge` and
 
 from __future__ import annotations
 
-from collections import deque
-
 import gymnasium as gym
 import numpy as np
 
@@ -233,19 +231,6 @@ class SphericalPendulumEnv(MechEnv):
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
                                                 np.array([1, 1, 1, b, b, b], dtype=np.float32), dtype=np.float32)
-        self._trail: deque = deque(maxlen=max(self.trail_length, 1))
-
-    # the trail is a picture of the recent past, kept for rendering only
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        out = super().reset(seed=seed, options=options)
-        self._trail.clear()
-        self._trail.append(self._state[:3].copy())
-        return out
-
-    def step(self, action):
-        out = super().step(action)
-        self._trail.append(self._state[:3].copy())
-        return out
 
     def sample_state(self, rng):
         n = rng.normal(size=3)
@@ -293,7 +278,7 @@ class SphericalPendulumEnv(MechEnv):
                              self.constraint_tolerance, self.observation_bound], SPHERICAL_PENDULUM_LAYOUT)
 
     def render_frame(self, state):
-        trail = np.array(self._trail)[-self.trail_length:] if self.trail_length else None
+        trail = self.trail_states()[:, :3] if self.trail_length else None
         return draw_spherical_pendulum(state, self.system.length, trail)
 
 
