@@ -69,7 +69,7 @@ class BatchedEpisodes:
         # the packed memory and invariants it steps in place (self.memory and self.start_invariants
         # are views of them), and the rows reset since (their observation and info are the hooks')
         self.compiled = None
-        self._packed_memory = self._packed_start = None
+        self._packed_memory = self._packed_start = self._begun = None
         self._output = None
         self._fresh = np.zeros(self.num_envs, dtype=bool)
 
@@ -115,25 +115,42 @@ class BatchedEpisodes:
                 new[j] = task.system.validate_state(given)
         if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
             new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
-        memory, invariants = {**parameters, **task.initial_memory(new)}, task.invariants(new)
         if not self.started and not np.array_equal(rows, self._all):
             raise RuntimeError("the first reset must reset every sub-env")
         everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
         if everything:
             self.compiled = task.compiled_step() if fast_path.ENABLED else None
             self._output = None
-        if everything and self.compiled is not None:
-            layout = self.compiled.layout
-            self.states = new
-            self._packed_memory = layout.pack_memory(memory, rows.size)
-            self._packed_start = layout.pack_start(invariants, rows.size)
-            self.memory, self.start_invariants = layout.memory_views(self._packed_memory), layout.start_views(self._packed_start)
+        if self.compiled is not None:
+            self._begin_rows(rows, new, parameters, everything)
             self.started = True
-        elif self.compiled is not None:  # in place: self.memory and self.start_invariants are views
-            self.states[rows] = new
-            self._packed_memory[rows] = self.compiled.layout.pack_memory(memory, rows.size)
-            self._packed_start[rows] = self.compiled.layout.pack_start(invariants, rows.size)
-        elif everything or not self.started:
+        else:
+            self._hook_reset_rows(rows, new, parameters, everything)
+        self.elapsed[rows] = 0
+        self._fresh[rows] = True
+
+    def _begin_rows(self, rows, new, parameters, everything):
+        """The compiled start of ``rows``: their memory, invariants, and the observation and info that
+        :meth:`observations` and :meth:`info` report for them until they step (``self._begun``)."""
+        compiled = self.compiled
+        layout = compiled.layout
+        memory = np.zeros((rows.size, len(layout.memory)))
+        for name, values in parameters.items():
+            memory[:, layout.memory.index(name)] = values
+        start = np.empty((rows.size, layout.start_width))
+        out = np.empty((layout.width, rows.size))
+        compiled.begin(new, memory, start, compiled.parameters, out)
+        if everything:  # self.memory and self.start_invariants are views of the packed arrays
+            self.states, self._packed_memory, self._packed_start, self._begun = new, memory, start, out
+            self.memory, self.start_invariants = layout.memory_views(memory), layout.start_views(start)
+        else:
+            self.states[rows], self._packed_memory[rows], self._packed_start[rows], self._begun[:, rows] = new, memory, start, out
+
+    def _hook_reset_rows(self, rows, new, parameters, everything):
+        """The hooks' start of ``rows``: their memory and invariants."""
+        task = self.task
+        memory, invariants = {**parameters, **task.initial_memory(new)}, task.invariants(new)
+        if everything or not self.started:
             self.states = new
             self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}
             self.start_invariants = {k: self._rows(v, copy=True) for k, v in invariants.items()}
@@ -145,8 +162,6 @@ class BatchedEpisodes:
                 self.memory[k][rows] = v
             for k, v in invariants.items():
                 self.start_invariants[k][rows] = v
-        self.elapsed[rows] = 0
-        self._fresh[rows] = True
 
     # ----- step ----------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
@@ -185,15 +200,17 @@ class BatchedEpisodes:
         return reward, terminated, bad, terms
 
     def observations(self) -> np.ndarray:
-        """The observations of every row: the compiled step's, or the hooks' for rows reset since."""
-        if self._output is None or self._fresh.all():
+        """The observations of every row: the latest compiled step's, and for rows reset since, their start's."""
+        if self.compiled is None:
             self.task.use_episode(self.memory)
             return self.task._observation(self.states)
+        layout = self.compiled.layout
+        if self._output is None:  # every row has only begun
+            return np.ascontiguousarray(self._begun[layout.observation_rows].T, dtype=np.float32)
         observations = self._output[2].copy()
         fresh = np.flatnonzero(self._fresh)
         if fresh.size:
-            self.task.use_episode({k: v[fresh] for k, v in self.memory.items()})
-            observations[fresh] = self.task._observation(self.states[fresh])
+            observations[fresh] = self._begun[layout.observation_rows][:, fresh].T
         return observations
 
     def row_memory(self, row: int) -> dict[str, np.ndarray]:
@@ -213,26 +230,40 @@ class BatchedEpisodes:
     def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first.
 
-        After a compiled step, with that step's ``terms``, every row's info is the kernel's but for
-        rows reset since (the hooks', at their new state)."""
-        if rows is None and self._output is not None and terms is self._output[0] and not self._fresh.all():
+        With a compiled step: for the latest step's ``terms``, the step's info, and for rows reset
+        since, their start's; for a reset's (no terms), the start's of the rows that were reset and
+        the hooks' of any other."""
+        if self.compiled is None:
+            return self._hook_info(terms, terminated, numerical_error, rows)
+        if rows is None and self._output is not None and terms is self._output[0]:  # after that step
             info = {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **self._output[1]}
             fresh = np.flatnonzero(self._fresh)
-            if fresh.size:
-                for k, v in self.info({}, terminated[fresh], numerical_error[fresh], rows=fresh).items():
-                    if k in info and not k.startswith("reward_"):
-                        info[k] = info[k].copy()
-                        info[k][fresh] = v
-            return info
+            return self._with_starts(info, fresh, fresh)
+        rows = self._all if rows is None else np.asarray(rows)
+        begun = self._fresh[rows]
+        if begun.all():
+            return {"numerical_error": numerical_error, **self.compiled.layout.batched(self._begun[:, rows])[4]}
+        # some rows stepped since their start (a partial reset): the hooks' info for those
+        info = self.compiled.layout.typed(self._hook_info(terms, terminated, numerical_error, rows))
+        positions = np.flatnonzero(begun)
+        return self._with_starts(info, positions, rows[positions])
+
+    def _with_starts(self, info: dict[str, np.ndarray], positions: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """``info`` with its entries at ``positions`` those of the starts of ``rows``."""
+        if rows.size:
+            for k, v in self.compiled.layout.batched(self._begun[:, rows])[4].items():
+                info[k] = info[k].copy()
+                info[k][positions] = v
+        return info
+
+    def _hook_info(self, terms, terminated, numerical_error, rows):
         if rows is None:
             info = self.task.batched_info(self.states, self.memory, self.start_invariants, terms, terminated, numerical_error)
-            info = {k: self._rows(v) for k, v in info.items()}
-        else:
-            memory = {k: v[rows] for k, v in self.memory.items()}
-            start = {k: v[rows] for k, v in self.start_invariants.items()}
-            info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
-            info = {k: self._rows(v, n=rows.size) for k, v in info.items()}
-        return info if self.compiled is None else self.compiled.layout.typed(info)
+            return {k: self._rows(v) for k, v in info.items()}
+        memory = {k: v[rows] for k, v in self.memory.items()}
+        start = {k: v[rows] for k, v in self.start_invariants.items()}
+        info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
+        return {k: self._rows(v, n=rows.size) for k, v in info.items()}
 
     def _rows(self, value, copy: bool = False, n: int | None = None) -> np.ndarray:
         """A hook's value as an array with the batch axis (of ``n`` rows, default all) first."""
