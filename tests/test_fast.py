@@ -382,3 +382,42 @@ def test_a_subclass_with_its_own_hooks_gets_no_compiled_step():
             return 2 * reward, terms
 
     assert IntermediateAxisEnv().compiled_step() is not None and Louder().compiled_step() is None
+
+
+def _vector_rollout(env_id, path, monkeypatch):
+    """A vector env of 5 through ``path`` ("compiled" or "hooks", as in :func:`_rollout`): 30 steps of
+    random actions (autoresets among them), a partial reset, 10 more steps."""
+    with monkeypatch.context() as m:
+        envs = gym.make_vec(env_id, num_envs=5)
+        if path == "hooks":
+            m.setattr(type(envs.unwrapped.task), "compiled_step", lambda self: None)
+        rng = np.random.default_rng(4)
+        record = [envs.reset(seed=10)]
+        assert (envs.unwrapped.episodes.compiled is not None) == (path == "compiled")
+        for t in range(40):
+            if t == 30:
+                record.append(envs.reset(seed=[None, 20, None, 21, None], options={"reset_mask": np.array([False, True, False, True, False])}))
+            actions = rng.uniform(-1.3, 1.3, envs.action_space.shape)
+            record.append(envs.step(actions))
+    return record
+
+
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_compiled_vector_env_matches_the_hooks(env_id, monkeypatch):
+    """The vector env's compiled steps and starts (fresh rows among stepped ones, a partial reset)
+    against its hooks over the same physics: every array of every step to 1e-12, info keys and masks."""
+    compiled_record = _vector_rollout(env_id, "compiled", monkeypatch)
+    hooks_record = _vector_rollout(env_id, "hooks", monkeypatch)
+    for fast_out, hooks_out in zip(compiled_record, hooks_record):
+        *arrays_fast, info_fast = fast_out
+        *arrays_hooks, info_hooks = hooks_out
+        for a, b in zip(arrays_fast, arrays_hooks):
+            assert a.dtype == b.dtype
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        assert list(info_fast) == list(info_hooks)
+        for key in info_hooks:
+            assert info_fast[key].dtype == info_hooks[key].dtype, key
+            if key.startswith("_"):
+                np.testing.assert_array_equal(info_fast[key], info_hooks[key], err_msg=key)
+            else:  # entries a mask marks absent are 0 on both paths (Gymnasium's convention)
+                np.testing.assert_allclose(info_fast[key], info_hooks[key], rtol=1e-12, atol=1e-12, err_msg=key)
