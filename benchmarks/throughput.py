@@ -194,41 +194,38 @@ def ppo_rates(env_id: str, n_envs: int = 8, steps: int = 8192) -> list[tuple[str
 
 
 def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
-    """µs of the parts of one single-env step (each part timed alone, warm, on the reset state)."""
+    """µs of the parts of one single-env step (each part timed alone, warm): what the compiled step
+    costs, and for comparison the same step through the task hooks (over the same compiled physics)."""
     env = gym.make(env_id)
     env.reset(seed=0)
     task = env.unwrapped
     state, action = task.state, np.zeros(task.action_dim)
     control = task.control(action, state)
-    memory = task._memory
-
-    def afresh(part):  # each call as on a new state: forget MechEnv.derived's per-state values first
-        def run():
-            task._derived = []
-            return part()
-        return run
-
+    compiled = task._compiled
+    hooks = gym.make(env_id).unwrapped
+    hooks.compiled_step = lambda: None  # this instance runs the hooks
+    hooks.reset(seed=0)
     parts = {
-        "check_action": lambda: task.check_action(action.astype(np.float32)),
-        "physics (fast path)": lambda: task.system.integrate(state, control, task.dt, task.substeps),
-        "physics (numpy reference)": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
-        "control + reward + memory + terminal": afresh(lambda: (task.control(action, state), task.reward(state, state, action),
-                                                                task.is_terminal(state, task.update_memory(memory, state)))),
-        "observation": afresh(lambda: task._observation(state)),
-        "info dict": afresh(lambda: task._info(state, {}, False)),
-        "MechEnv.step": lambda: task.step(action),
-        "gym.make wrappers": None,
+        "physics alone, fast path": lambda: task.system.integrate(state, control, task.dt, task.substeps),
+        "physics alone, numpy reference": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
     }
+    if compiled is not None:
+        layout = compiled.layout
+        rows = [task._state_rows.copy(), task._memory_rows.copy(), task._start_rows.copy(), action.reshape(1, -1)]
+        numbers = np.empty((layout.width, 1))
+        parts["compiled step kernel (all of a step's numbers)"] = lambda: compiled.step(*rows, compiled.parameters, numbers)
+        parts["its numbers as the step's values and info dict"] = lambda: layout.single(numbers)
+    parts["MechEnv.step"] = lambda: task.step(action)
+    parts["MechEnv.reset"] = lambda: task.reset()
+    parts["MechEnv.step through the hooks"] = lambda: hooks.step(action)
     out = {}
     for name, f in parts.items():
-        if f is None:
-            continue
         f()
-        n = max(number // 20, 20) if "reference" in name else number
+        n = max(number // 20, 20) if "reference" in name or "hooks" in name else number
         out[name] = min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6  # min: the least disturbed run
     wrapped = lambda: env.step(action)  # noqa: E731
     wrapped()
-    out["gym.make wrappers"] = min(timeit.repeat(wrapped, number=number, repeat=5)) / number * 1e6 - out["MechEnv.step"]
+    out["gym.make wrappers (on top of MechEnv.step)"] = min(timeit.repeat(wrapped, number=number, repeat=5)) / number * 1e6 - out["MechEnv.step"]
     return out
 
 
@@ -327,10 +324,10 @@ def main(argv=None) -> int:
     cart.reset(seed=0)
     cart_raw = min(timeit.repeat(lambda: cart.unwrapped.step(0), number=20000, repeat=5)) / 20000 * 1e6
     cart_wrapped = min(timeit.repeat(lambda: cart.step(0), number=20000, repeat=5)) / 20000 * 1e6
-    parts = list(next(iter(breakdown.values())))
+    parts = list(dict.fromkeys(part for b in breakdown.values() for part in b))
     breakdown_lines = ["| part (µs) | " + " | ".join(args.ids) + " |", "|---|" + "---|" * len(args.ids)]
     for part in parts:
-        breakdown_lines.append(f"| {part} | " + " | ".join(f"{breakdown[i][part]:.1f}" for i in args.ids) + " |")
+        breakdown_lines.append(f"| {part} | " + " | ".join(f"{breakdown[i][part]:.1f}" if part in breakdown[i] else "" for i in args.ids) + " |")
     sb3_lines = []
     if not args.quick:
         sb3_id = args.ids[0]
@@ -357,10 +354,12 @@ def main(argv=None) -> int:
                    "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
     report += ["", "The physics alone at N = 4096 (one control step of every row: `System.integrate` on the fast path, "
                "`System.integrate_reference` in numpy; rows/s), against the whole vector env step:", "", "\n".join(physics_lines)]
-    report += ["", "Where a single-env step goes (µs, each part timed alone on one state, the fastest of 5 runs; `MechEnv.step` includes the "
-               "parts above it except the reference physics; the fast path's physics is what the step runs). For scale, "
-               f"CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs through gym.make:", "",
-               "\n".join(breakdown_lines)]
+    report += ["", "Where a single-env step goes (µs, each part timed alone, the fastest of 5 runs).  `MechEnv.step` is the compiled "
+               "step kernel (control, the fast path's physics, reward, memory, termination, invariants, observation: "
+               "`mech_envs/envs/*_fast.py`) plus turning its numbers into the step's values and info dict; `MechEnv.reset` is "
+               "the draws plus the compiled start; the last rows are the same step through the task hooks (their reference) and "
+               f"Gymnasium's wrappers.  For scale, CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs "
+               "through gym.make:", "", "\n".join(breakdown_lines)]
     if sb3_lines:
         report += ["", "SB3 PPO end to end (n_steps 256, batch 256, 4 epochs, one torch thread, 8192 steps after 2048 of "
                    "warm-up; env-steps/s): with the env this fast the learner is the bottleneck.", "", "\n".join(sb3_lines)]
