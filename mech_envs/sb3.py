@@ -148,9 +148,11 @@ class MechSB3VecEnv(VecEnv):
         if sorted(self._indices(indices)) != list(range(self.num_envs)):
             raise ValueError(f"set_attr({attr_name!r}): the sub-envs share one task, so an attribute can only be set for all of them (indices=None)")
         setattr(self.task, attr_name, value)
+        self.episodes.task_changed()
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
         result = getattr(self.task, method_name)(*method_args, **method_kwargs)
+        self.episodes.task_changed()
         return [result for _ in self._indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices=None) -> list[bool]:

@@ -163,6 +163,14 @@ class BatchedEpisodes:
             for k, v in invariants.items():
                 self.start_invariants[k][rows] = v
 
+    def task_changed(self) -> None:
+        """Read the task's parameters anew (after ``set_attr``): the compiled step takes them as numbers."""
+        if self.compiled is not None:
+            compiled = self.task.compiled_step()
+            if compiled is None or compiled.layout is not self.compiled.layout:
+                raise RuntimeError("the task no longer has the compiled step it started with: reset every sub-env")
+            self.compiled = compiled
+
     # ----- step ----------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
         """Actions ``(B, m)`` as float64 in ``[-1, 1]``: ValueError on a wrong shape or NaN/inf."""

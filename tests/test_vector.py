@@ -187,6 +187,9 @@ def test_sb3_attributes_and_methods():
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * 3
     assert venv.seed(3) == [3, 4, 5]
     np.testing.assert_array_equal(venv.reset()[1], gym.make("mech_envs/IntermediateAxis-v0").reset(seed=4)[0])
+    venv.set_attr("action_cost", 0.25)  # takes effect at once, compiled step or not
+    _, _, _, infos = venv.step(np.ones((3, 3)))
+    assert [info["reward_action"] for info in infos] == [-0.75] * 3
 
 
 @pytest.mark.parametrize("algo", ["PPO", "SAC"])

@@ -3,7 +3,9 @@
 A task subclass supplies a :class:`~mech_envs.systems.base.System` and the task hooks
 (:meth:`MechEnv.sample_state`, :meth:`MechEnv.observe`, :meth:`MechEnv.reward`, ...).  The hooks
 that map states to observations, controls and rewards are batched over leading axes, so a
-vector env can call the very same functions on ``(B, n)`` arrays.
+vector env can call the very same functions on ``(B, n)`` arrays.  A task may also provide its
+whole step and reset compiled (:meth:`MechEnv.compiled_step`, :mod:`mech_envs.envs.compiled`),
+which then runs instead of the hooks, with the hooks as its tested reference.
 """
 
 from __future__ import annotations
@@ -158,9 +160,12 @@ class MechEnv(gym.Env):
 
     def compiled_step(self) -> CompiledStep | None:
         """The fast path of the whole step — control, integration, reward, memory, termination,
-        observation and info — as one compiled call (:mod:`mech_envs.envs.compiled`), built from the
-        task's current parameters; None (the default) runs the hooks above.  The single env asks for
-        it at every reset, the vector envs at every reset of all rows; the hooks are its reference."""
+        observation and info — and of a reset after its draws, as compiled calls
+        (:mod:`mech_envs.envs.compiled`), built from the task's current parameters; None (the default)
+        runs the hooks above, which are its reference.  The single env asks for it at every reset
+        (a parameter changed mid-episode takes effect at the next), the vector envs at every reset of
+        all rows and the SB3 adapter's ``set_attr``.  A subclass that overrides a hook gets None
+        (:meth:`hooks_as_in`)."""
         return None
 
     #: the hooks a compiled step stands for: a subclass that overrides any of them gets the hooks, not

@@ -1,29 +1,37 @@
-"""A task's whole control step as one compiled call: the fast path of the task layer.
+"""A task's whole control step and reset as compiled calls: the fast path of the task layer.
 
-Why: with the physics compiled (:mod:`mech_envs.fast`), a single env's step was still 60-270 µs,
-of which the RK4 substeps were 5-7 µs; the rest was numpy's per-call overhead in the task hooks
-(``control``, ``reward``, ``is_terminal``, ``observe``, ``task_info``, the invariants and their
-drift: dozens of small-array calls a step), against ~6 µs for CartPole's whole step.  A task that
-has a compiled step runs all of that in one numba call per step, for one env or a batch.
+Why: with the physics compiled (:mod:`mech_envs.fast`), a single env's step was still 60-270 µs
+and a reset 75-310 µs, of which the RK4 substeps were 5-7 µs; the rest was numpy's per-call
+overhead in the task hooks (``control``, ``reward``, ``is_terminal``, ``observe``, ``task_info``,
+the invariants and their drift: dozens of small-array calls), against ~6 µs for CartPole's whole
+step.  A task with a compiled step runs each step, and each reset after its random draws, in one
+numba call, for one env or a batch (BENCHMARKS.md: 4-6 µs a step, ~20 µs a reset).
 
-The numpy hooks stay the reference implementation: tests/test_fast.py steps every id through both
-paths with the same seeds and actions and holds observations, rewards, flags and every info value
-to 1e-12.  Without numba (or with ``MECH_ENVS_FAST=0``) the hooks run as before.
+The numpy hooks stay the reference implementation: tests/test_fast.py runs every id's single and
+vector envs through both paths with the same seeds and actions and holds observations, rewards,
+flags and every info value to 1e-12.  Without numba (or with ``MECH_ENVS_FAST=0``) the hooks run.
 
-A kernel's contract (``kernel(states, memory, start, actions, parameters, out) -> int``):
+A task provides :meth:`MechEnv.compiled_step`: a :class:`CompiledStep` of two kernels, its
+parameters as one float64 vector (read when an episode starts), and its :class:`Layout`.
+
+``step(states, memory, start, actions, parameters, out) -> int``:
 
 * ``states`` (B, n), ``memory`` (B, k) and ``start`` (B, s) are float64 rows: the physical states,
-  the episode memory packed in the order of :attr:`CompiledStep.memory`, and the invariants at
-  reset packed as :attr:`CompiledStep.start` (name, width) says; ``actions`` (B, m) unclipped.
+  the episode memory packed in the order of :attr:`Layout.memory`, and the invariants at reset
+  packed as :attr:`Layout.start` (name, width) says; ``actions`` (B, m) unclipped.
 * If any action is not finite it returns the number of such rows and changes nothing.
 * Otherwise it clips the actions to [-1, 1], steps ``states`` and ``memory`` in place — a row whose
   step is numerically bad keeps both, as :meth:`MechEnv.transition` does — and writes ``out``
   (j, B): row 0 the reward (0 on a bad row), 1 terminated, 2 numerical_error, then the reward terms
-  (:attr:`CompiledStep.terms`), then the info entries (:attr:`CompiledStep.info`: name, width,
-  type, in the order :meth:`MechEnv.batched_info` gives them), then the observation, clipped to
-  the observation space (cast to float32 by the caller).  It returns 0.
+  (:attr:`Layout.terms`), then the info entries (:attr:`Layout.info`: name, width, type, in the
+  order :meth:`MechEnv.batched_info` gives them), then the observation, clipped to the observation
+  space (cast to float32 by the caller).  It returns 0.
 
-The memory is packed as float64 for the kernel; a task's memory of bools or counts is kept as
+``begin(states, memory, start, parameters, out)``: rows at the start of an episode, their episode
+parameters already in ``memory``; it fills the rest of ``memory`` (:meth:`MechEnv.initial_memory`),
+``start`` (:meth:`MechEnv.invariants`) and ``out`` as a reset reports it (reward, flags and terms 0).
+
+The memory is packed as float64 for the kernels; a task's memory of bools or counts is kept as
 their float values (exact), and the info entries name the type each value is reported as.
 """
 
