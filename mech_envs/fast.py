@@ -53,8 +53,8 @@ def njit(function):
     kept LLVM from vectorising the row loops (measured: no packed ``vdivpd`` in the assembly and
     ~1 M Kepler rows/s; the pendulum's control step at B = 4096 took 1.8 ms, 0.49 ms with numpy's model).
 
-    numba's disk cache is keyed on the kernel's own source file (and, for the Lagrangian family, a
-    stamp of the functions it inlines), not on these options: after changing them here, delete the
+    numba's disk cache is keyed on the kernel's own source file (and, for the kernels that compile in
+    code from other files, a :func:`stamp` of it), not on these options: after changing them here, delete the
     caches (``make clean`` or ``find mech_envs -name '*.nb[ic]' -delete``) or a process may load kernels compiled with
     the old ones.
     """

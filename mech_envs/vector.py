@@ -1,11 +1,12 @@
 """Natively batched vector envs for every mech_envs id, generic over the :class:`MechEnv` task hooks.
 
-One task instance is built with the env's keyword arguments; its batched hooks (``control``,
-``reward``, ``update_memory``, ``is_terminal``, ``observe``, ``task_info``) and its system's
-``integrate`` are called on ``(B, n)`` arrays through :meth:`MechEnv.transition` and
-:meth:`MechEnv.batched_info` — the very code the single env runs on ``(n,)``.  No equation or
-reward exists a second time here: this module only keeps the per-row episode bookkeeping
-(state, memory, invariants at reset, step counter, random generator).
+One task instance is built with the env's keyword arguments.  Its compiled step and start
+(:meth:`MechEnv.compiled_step`) run on all ``(B, n)`` rows at once — the very kernels the single env
+runs on one row — or, without them, its batched hooks (``control``, ``reward``, ``update_memory``,
+``is_terminal``, ``observe``, ``task_info``) and its system's ``integrate`` through
+:meth:`MechEnv.transition` and :meth:`MechEnv.batched_info`.  No equation or reward exists a second
+time here: this module only keeps the per-row episode bookkeeping (state, memory, invariants at
+reset, step counter, random generator).
 
 :class:`BatchedEpisodes` is that bookkeeping, shared by :class:`MechVectorEnv` (Gymnasium,
 next-step autoreset) and :class:`mech_envs.sb3.MechSB3VecEnv` (SB3, same-step autoreset).
@@ -65,9 +66,10 @@ class BatchedEpisodes:
         self.rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.started = False
         self._all = np.arange(self.num_envs)
-        # the task's compiled step (chosen when every row resets) and what its latest call produced:
-        # the packed memory and invariants it steps in place (self.memory and self.start_invariants
-        # are views of them), and the rows reset since (their observation and info are the hooks')
+        # the task's compiled step (chosen when every row resets): the packed memory and invariants it
+        # steps in place (self.memory and self.start_invariants are views of them), the output of the
+        # latest step and of each row's start, and the rows that have only begun since that step
+        # (their observation and info are their start's)
         self.compiled = None
         self._packed_memory = self._packed_start = self._begun = None
         self._output = None
@@ -248,12 +250,13 @@ class BatchedEpisodes:
             fresh = np.flatnonzero(self._fresh)
             return self._with_starts(info, fresh, fresh)
         rows = self._all if rows is None else np.asarray(rows)
-        begun = self._fresh[rows]
-        if begun.all():
-            return {"numerical_error": numerical_error, **self.compiled.layout.batched(self._begun[:, rows])[4]}
+        fresh_rows = self._fresh[rows]
+        if fresh_rows.all():  # every row asked about has only begun (the terms, if any, are masked off)
+            return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()},
+                    **self.compiled.layout.batched(self._begun[:, rows])[4]}
         # some rows stepped since their start (a partial reset): the hooks' info for those
         info = self.compiled.layout.typed(self._hook_info(terms, terminated, numerical_error, rows))
-        positions = np.flatnonzero(begun)
+        positions = np.flatnonzero(fresh_rows)
         return self._with_starts(info, positions, rows[positions])
 
     def _with_starts(self, info: dict[str, np.ndarray], positions: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:

@@ -382,18 +382,35 @@ def test_a_subclass_with_its_own_hooks_gets_no_compiled_step():
             return 2 * reward, terms
 
     assert IntermediateAxisEnv().compiled_step() is not None and Louder().compiled_step() is None
+    louder = IntermediateAxisEnv()
+    louder.reward = lambda previous, state, action: (0.0, {})  # on the instance
+    assert louder.compiled_step() is None
+
+
+def test_a_subclass_with_its_own_task_helper_gets_no_compiled_step():
+    """A hook's helper (here the reward's potential) counts as a hook."""
+    from mech_envs.envs.gravitation import KeplerTransferEnv
+
+    class Steeper(KeplerTransferEnv):
+        def potential(self, state, osculating=None):
+            return 2 * super().potential(state, osculating)
+
+    assert KeplerTransferEnv().compiled_step() is not None and Steeper().compiled_step() is None
 
 
 def _vector_rollout(env_id, path, monkeypatch):
     """A vector env of 5 through ``path`` ("compiled" or "hooks", as in :func:`_rollout`): 30 steps of
-    random actions (autoresets among them), a partial reset, 10 more steps."""
+    random actions (autoresets among them, and all rows at once), a partial reset, 10 more steps."""
+    from mech_envs.vector import MechVectorEnv
+
     with monkeypatch.context() as m:
-        envs = gym.make_vec(env_id, num_envs=5)
+        # 12 steps an episode: every row truncates on the same step, too
+        envs = MechVectorEnv(gym.spec(env_id).entry_point, num_envs=5, max_episode_steps=12)
         if path == "hooks":
-            m.setattr(type(envs.unwrapped.task), "compiled_step", lambda self: None)
+            m.setattr(type(envs.task), "compiled_step", lambda self: None)
         rng = np.random.default_rng(4)
         record = [envs.reset(seed=10)]
-        assert (envs.unwrapped.episodes.compiled is not None) == (path == "compiled")
+        assert (envs.episodes.compiled is not None) == (path == "compiled")
         for t in range(40):
             if t == 30:
                 record.append(envs.reset(seed=[None, 20, None, 21, None], options={"reset_mask": np.array([False, True, False, True, False])}))

@@ -173,12 +173,15 @@ class MechEnv(gym.Env):
     compiled_hooks = ("control", "reward", "record_action", "update_memory", "initial_memory", "is_terminal", "numerically_bad",
                       "invariants", "observe", "task_info", "use_episode", "transition", "batched_info", "_observation")
 
-    def hooks_as_in(self, cls: type) -> bool:
-        """Whether this env runs ``cls``'s hooks: the condition for using ``cls``'s compiled step."""
-        key = (type(self), cls)
+    def hooks_as_in(self, cls: type, *helpers: str) -> bool:
+        """Whether this env runs ``cls``'s hooks and the task ``helpers`` they call (e.g. a reward's
+        ``potential``), none of them overridden in a subclass or set on the instance: the condition for
+        using ``cls``'s compiled step, which stands for them."""
+        names = self.compiled_hooks + helpers
+        key = (type(self), cls, helpers)
         if key not in _SAME_HOOKS:
-            _SAME_HOOKS[key] = all(getattr(type(self), name) is getattr(cls, name) for name in self.compiled_hooks)
-        return _SAME_HOOKS[key]
+            _SAME_HOOKS[key] = all(getattr(type(self), name) is getattr(cls, name) for name in names)
+        return _SAME_HOOKS[key] and not any(name in self.__dict__ for name in names)
 
     def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
         """``compute(state)``, computed once per state: for a quantity that several hooks of one
@@ -283,7 +286,7 @@ class MechEnv(gym.Env):
         if compiled.step(self._state_rows, self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
             raise ValueError(f"action must be finite, got {a}")
         observation, reward, terminated, info = compiled.layout.single(out)
-        if self.render_mode is not None:
+        if self.render_mode is not None and not info["numerical_error"]:  # a discarded step shows nothing new
             self._shown()
         return observation, reward, terminated, False, info
 
@@ -341,6 +344,11 @@ class MechEnv(gym.Env):
     def _observation(self, state: np.ndarray) -> np.ndarray:
         low, high = self._observation_bounds()
         return self.observe(state).clip(low, high).astype(np.float32)
+
+    def _observation_bound(self) -> float:
+        """The observation space's upper bound, as one number for a compiled step (its last component:
+        the pendulum's unit vector takes ±1 before it)."""
+        return float(self.observation_space.high[-1])
 
     def _observation_bounds(self):
         """The observation space's bounds, as two numbers where they are the same for every component:

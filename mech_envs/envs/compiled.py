@@ -79,23 +79,9 @@ class Layout:
         self.start_width = column
 
     # ----- packing the episode bookkeeping --------------------------------------------------
-    def pack_memory(self, memory: dict[str, np.ndarray], count: int) -> np.ndarray:
-        """The memory dict of ``count`` rows (values (count,) or scalars) as float64 (count, k)."""
-        packed = np.empty((count, len(self.memory)))
-        for i, name in enumerate(self.memory):
-            packed[:, i] = memory[name]
-        return packed
-
     def memory_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
         """Views of the packed memory (..., k) by name, (...,) each: they follow the kernel's updates."""
         return {name: packed[..., i] for i, name in enumerate(self.memory)}
-
-    def pack_start(self, invariants: dict[str, np.ndarray], count: int) -> np.ndarray:
-        """The invariants at reset of ``count`` rows as float64 (count, s)."""
-        packed = np.empty((count, self.start_width))
-        for name, c, width in self._start_columns:
-            packed[:, c:c + width] = np.reshape(invariants[name], (-1, width))
-        return packed
 
     def start_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
         """Views of the packed invariants (..., s) by name: (...,) or (..., width)."""

@@ -161,6 +161,9 @@ class KeplerTransferEnv(_ThrustTask):
     (0.01, False)
     """
 
+    #: the task helpers its hooks call: the compiled step stands for them too
+    compiled_helpers = ("thrust_fraction", "scaled_action", "local_frame", "conic", "distance_to_target", "potential", "outcome")
+
     observation_bound = 10.0
     sun_radius = 0.05
     escape_radius = 20.0
@@ -317,14 +320,14 @@ class KeplerTransferEnv(_ThrustTask):
                 "is_success": memory["is_success"], "fell_into_sun": memory["fell_into_sun"], "escaped": memory["escaped"]}
 
     def compiled_step(self):
-        if fast_path.numba is None or not self.hooks_as_in(KeplerTransferEnv):
+        if fast_path.numba is None or not self.hooks_as_in(KeplerTransferEnv, *self.compiled_helpers):
             return None
         from mech_envs.envs import gravitation_fast
 
         return CompiledStep(gravitation_fast.kepler_transfer_step, gravitation_fast.kepler_transfer_begin,
                             [self.system.gamma, self.max_thrust, self.dt, self.substeps, *self.target_orbit, self.a_tolerance,
                              self.e_tolerance, self.shaping_scale, self.fuel_weight, self.success_bonus, self.failure_penalty,
-                             self.sun_radius, self.escape_radius, self.speed_scale, self.hohmann_delta_v, self.observation_bound,
+                             self.sun_radius, self.escape_radius, self.speed_scale, self.hohmann_delta_v, self._observation_bound(),
                              *self.start_orbit], KEPLER_TRANSFER_LAYOUT)
 
     def trail_point(self, state):
@@ -476,6 +479,10 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
     ((6,), (3,), 3.188)
     """
 
+    #: the task helpers its hooks call: the compiled step stands for them too
+    compiled_helpers = ("thrust_fraction", "scaled_action", "closest_approaches", "collided", "primaries_state", "offset", "distance",
+                        "readings")
+
     def __init__(self, masses=(1 - 0.01215, 0.01215, 0.0), gravitational_constant: float = 1.0, radius: float = 0.01,
                  max_thrust: float = 0.03, position_noise: float = 1e-3, velocity_noise: float = 1e-3, fuel_weight: float = 0.25,
                  dt: float = 0.05, substeps: int = 10, render_mode: str | None = None):
@@ -544,13 +551,14 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
                 "is_success": (memory["worst_distance"] <= self.radius) & ~terminated}
 
     def compiled_step(self):
-        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyStationKeepingEnv):
+        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyStationKeepingEnv,
+                                                                                          *self.compiled_helpers):
             return None
         from mech_envs.envs import gravitation_fast
 
         return CompiledStep(gravitation_fast.station_keeping_step, gravitation_fast.station_keeping_begin,
                             [*self._compiled_system_parameters(), float(self.l1[0]), self.radius, self.fuel_weight, self.mean_motion,
-                             self.observation_bound, self.position_noise, self.velocity_noise], STATION_KEEPING_LAYOUT)
+                             self._observation_bound(), self.position_noise, self.velocity_noise], STATION_KEEPING_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
@@ -649,6 +657,10 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     >>> obs.shape, bool(obs[6] > 0)
     ((8,), True)
     """
+
+    #: the task helpers its hooks call: the compiled step stands for them too
+    compiled_helpers = ("thrust_fraction", "scaled_action", "closest_approaches", "collided", "primaries_state", "moon_relative",
+                        "jacobi_constant", "captured", "is_capture", "escaped", "potential", "readings")
 
     escape_distance = 3.0
 
@@ -765,14 +777,15 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
                 "is_success": memory["held"] >= self.hold_steps}
 
     def compiled_step(self):
-        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyTransferEnv):
+        if fast_path.numba is None or not self.system.restricted or not self.hooks_as_in(ThreeBodyTransferEnv,
+                                                                                          *self.compiled_helpers):
             return None
         from mech_envs.envs import gravitation_fast
 
         return CompiledStep(gravitation_fast.three_body_transfer_step, gravitation_fast.three_body_transfer_begin,
                             [*self._compiled_system_parameters(), self.shaping_scale, self.jacobi_scale, self.jacobi_target,
                              self.fuel_weight, self.capture_reward, self.failure_penalty, self.capture_radius, self.escape_distance,
-                             self.hold_steps, self.jacobi_l1, self.observation_bound, self.start_radius], THREE_BODY_TRANSFER_LAYOUT)
+                             self.hold_steps, self.jacobi_l1, self._observation_bound(), self.start_radius], THREE_BODY_TRANSFER_LAYOUT)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])

@@ -142,7 +142,7 @@ class SlidingWedgeEnv(MechEnv):
         s = self.system
         return CompiledStep(lagrangian_family_fast.sliding_wedge_step, lagrangian_family_fast.sliding_wedge_begin,
                             [self.max_accel, self.dt, self.substeps, s._g_sin, s._cos, np.sin(s.angle), s.incline_length, s.height, s.mass,
-                             s.gravity, self.velocity_scale, self.action_cost, float(self.observation_space.high[0])], SLIDING_WEDGE_LAYOUT)
+                             s.gravity, self.velocity_scale, self.action_cost, self._observation_bound()], SLIDING_WEDGE_LAYOUT)
 
     def render_frame(self, state):
         s = self.system
@@ -275,7 +275,7 @@ class SphericalPendulumEnv(MechEnv):
         s = self.system
         return CompiledStep(lagrangian_family_fast.spherical_pendulum_step, lagrangian_family_fast.spherical_pendulum_begin,
                             [self.max_torque, self.dt, self.substeps, s.mass, s.gravity, s.stabilization, s.length, self.natural_rate,
-                             self.constraint_tolerance, self.observation_bound], SPHERICAL_PENDULUM_LAYOUT)
+                             self.constraint_tolerance, self._observation_bound()], SPHERICAL_PENDULUM_LAYOUT)
 
     def render_frame(self, state):
         trail = self.trail_states()[:, :3] if self.trail_length else None

@@ -192,7 +192,7 @@ class IntermediateAxisEnv(_RigidBodyTask):
         i1, i2, i3 = self.system.inertia
         return CompiledStep(rigid_body_fast.intermediate_axis_step, rigid_body_fast.intermediate_axis_begin,
                             [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.max_angle, self.min_spin,
-                             self.success_angle, self.action_cost, self.observation_bound], INTERMEDIATE_AXIS_LAYOUT)
+                             self.success_angle, self.action_cost, self._observation_bound()], INTERMEDIATE_AXIS_LAYOUT)
 
 
 _FREE_BODY_INVARIANTS = (("energy", 1, float), ("angular_momentum", 3, float), ("energy_drift", 1, float), ("angular_momentum_drift", 1, float))
@@ -299,7 +299,7 @@ class NutationDampingEnv(_RigidBodyTask):
     def task_info(self, state, memory, terminated):
         info = super().task_info(state, memory, terminated)
         transverse = np.hypot(state[..., 4], state[..., 5])
-        info.update(transverse_rate=transverse, is_success=transverse <= self.success_rate * self.spin_rate)
+        info.update(transverse_rate=transverse, is_success=(transverse <= self.success_rate * self.spin_rate) & ~terminated)
         return info
 
     def compiled_step(self):
@@ -310,7 +310,7 @@ class NutationDampingEnv(_RigidBodyTask):
         i1, i2, i3 = self.system.inertia
         return CompiledStep(rigid_body_fast.nutation_damping_step, rigid_body_fast.nutation_damping_begin,
                             [i1, i2, i3, self.max_torque, self.dt, self.substeps, self.spin_rate, self.action_cost, self.success_rate,
-                             self.observation_bound], NUTATION_DAMPING_LAYOUT)
+                             self._observation_bound()], NUTATION_DAMPING_LAYOUT)
 
 
 NUTATION_DAMPING_LAYOUT = Layout(memory=(), start=(("energy", 1), ("angular_momentum", 3)), terms=("nutation", "action"),
@@ -405,6 +405,7 @@ class HeavyTopEnv(MechEnv):
     theta_scale = 0.25
     fall_inclination = np.radians(80.0)
     numerically_bad = step_too_coarse
+    compiled_helpers = ("nodal_frame", "steady_precession_rate")  # task helpers the compiled step stands for too
 
     def __init__(self, inertia=(5.5625e-5, 5.5625e-5, 3.125e-5), mass: float = 0.1, com_distance: float = 0.02, gravity: float = 9.81,
                  spin_rate: float = 200.0, initial_inclination=(np.radians(15.0), np.radians(45.0)), target_inclination: float = np.radians(30.0),
@@ -511,14 +512,14 @@ class HeavyTopEnv(MechEnv):
         return {"inclination": theta, "is_success": success & ~terminated}
 
     def compiled_step(self):
-        if fast_path.numba is None or not self.system.symmetric or not self.hooks_as_in(HeavyTopEnv):
+        if fast_path.numba is None or not self.system.symmetric or not self.hooks_as_in(HeavyTopEnv, *self.compiled_helpers):
             return None
         from mech_envs.envs import rigid_body_fast
 
         s = self.system
         return CompiledStep(rigid_body_fast.heavy_top_step, rigid_body_fast.heavy_top_begin,
                             [*s.inertia, s.mgR, self.max_torque, self.dt, self.substeps, self.target_inclination, self.theta_scale,
-                             self.rate_scale, self.spin_rate, self.fall_inclination, self.action_cost, float(self.observation_space.high[0])],
+                             self.rate_scale, self.spin_rate, self.fall_inclination, self.action_cost, self._observation_bound()],
                             HEAVY_TOP_LAYOUT)
 
     def render_frame(self, state):
