@@ -177,6 +177,22 @@ def earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h):
 
 
 @inline
+def earth_moon_advance(states, a, frame, p):
+    """One control step of every row: the thrust along the frame of the step's start and the RK4
+    (:func:`earth_moon_integrate`), the numerically bad rows kept back (:func:`earth_moon_accept`),
+    then ``frame`` recomputed for the states that stand.  Returns the thrust fractions and the bad
+    flags.  p: the Earth-Moon tasks' common first parameters (``_EarthMoonTask._compiled_system_parameters``)."""
+    m0, m1, gm0, gm1, gm2, max_thrust, dt, substeps, radius0, radius1 = p[0], p[1], p[4], p[5], p[6], p[7], p[8], int(p[9]), p[10], p[11]
+    new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
+    h = dt / substeps
+    bad = np.empty(states.shape[0], dtype=np.bool_)
+    for r in range(states.shape[0]):
+        bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
+    physics.synodic_frame_rows(states, m0, m1, 3, frame)
+    return fraction, bad
+
+
+@inline
 def write_invariants(out, row, s, r, f, m0, m1, m2, g, gm0, gm1, start):
     """The invariants of row ``r`` and their drifts into ``out[row:row + 8, r]`` (energy, P, L, C, drifts)."""
     energy, p0, p1, p2, l0, l1, l2 = three_body_invariants(s, r, m0, m1, m2, g)
@@ -385,17 +401,12 @@ def _kernels(cache_key):
         bad_actions = nonfinite_rows(actions)
         if bad_actions:
             return bad_actions
-        m0, m1, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        m0, m1, gm0, gm1, max_thrust, dt = p[0], p[1], p[4], p[5], p[7], p[8]
         radius0, radius1, l1x, radius, fuel_weight = p[10], p[11], p[12], p[13], p[14]
         count = states.shape[0]
         a = clipped(actions)
         frame = physics.synodic_frame_rows(states, m0, m1, 3, np.empty((count, 18)))
-        new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
-        h = dt / substeps
-        bad = np.empty(count, dtype=np.bool_)
-        for r in range(count):
-            bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
-        physics.synodic_frame_rows(states, m0, m1, 3, frame)
+        fraction, bad = earth_moon_advance(states, a, frame, p)
         for r in range(count):
             reading = station_reading(states, r, frame, l1x, gm0, gm1, radius0, radius1, dt)
             distance, collided = reading[6], reading[7]
@@ -432,7 +443,7 @@ def _kernels(cache_key):
         bad_actions = nonfinite_rows(actions)
         if bad_actions:
             return bad_actions
-        m0, m1, gm0, gm1, gm2, max_thrust, dt, substeps = p[0], p[1], p[4], p[5], p[6], p[7], p[8], int(p[9])
+        m0, m1, gm0, gm1, max_thrust, dt = p[0], p[1], p[4], p[5], p[7], p[8]
         radius0, radius1, shaping_scale, jacobi_scale, jacobi_target = p[10], p[11], p[12], p[13], p[14]
         fuel_weight, capture_reward, failure_penalty, capture_radius, escape_distance, hold_steps = p[15], p[16], p[17], p[18], p[19], p[20]
         count = states.shape[0]
@@ -443,12 +454,7 @@ def _kernels(cache_key):
             d, _ = moon_relative(states, r, gm1)
             c = jacobi_constant(states, r, frame, gm0, gm1)
             before[r] = -shaping_scale * min(d, 2.0) - jacobi_scale * max(c - jacobi_target, 0.0)
-        new, fraction = earth_moon_integrate(states, a, frame, max_thrust, gm0, gm1, gm2, dt, substeps)
-        h = dt / substeps
-        bad = np.empty(count, dtype=np.bool_)
-        for r in range(count):
-            bad[r] = earth_moon_accept(states, new, r, gm0, gm1, radius0, radius1, dt, h)
-        physics.synodic_frame_rows(states, m0, m1, 3, frame)
+        fraction, bad = earth_moon_advance(states, a, frame, p)
         for r in range(count):
             d, energy, collided, escaped, captured = transfer_reading(states, r, frame, gm0, gm1, radius0, radius1, dt, escape_distance,
                                                                       capture_radius)
