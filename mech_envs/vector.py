@@ -97,6 +97,12 @@ class BatchedEpisodes:
         task = self.task
         if states is not None and len(states) != rows.size:
             raise ValueError(f'options["state"] must hold {rows.size} states, got {len(states)}')
+        if not self.started and not np.array_equal(rows, self._all):
+            raise RuntimeError("the first reset must reset every sub-env")
+        everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
+        if everything:  # chosen first: the compiled step may build the sampled states (MechEnv.reset)
+            self.compiled = task._compiled = task.compiled_step() if fast_path.ENABLED else None
+            self._output = None
         new = np.empty((rows.size, task.system.state_dim))
         parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
         sampled = []  # (j, row) of the rows whose state is drawn rather than given
@@ -117,12 +123,6 @@ class BatchedEpisodes:
                 new[j] = task.system.validate_state(given)
         if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
             new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
-        if not self.started and not np.array_equal(rows, self._all):
-            raise RuntimeError("the first reset must reset every sub-env")
-        everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
-        if everything:
-            self.compiled = task.compiled_step() if fast_path.ENABLED else None
-            self._output = None
         if self.compiled is not None:
             self._begin_rows(rows, new, parameters, everything)
             self.started = True
@@ -171,7 +171,7 @@ class BatchedEpisodes:
             compiled = self.task.compiled_step()
             if compiled is None or compiled.layout is not self.compiled.layout:
                 raise RuntimeError("the task no longer has the compiled step it started with: reset every sub-env")
-            self.compiled = compiled
+            self.compiled = self.task._compiled = compiled
 
     # ----- step ----------------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:

@@ -53,7 +53,7 @@ class MechEnv(gym.Env):
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
         self._derived: list[tuple[tuple, dict[str, np.ndarray]]] = []  # MechEnv.derived's memo
-        self._compiled: CompiledStep | None = None  # the compiled step chosen at reset, if any
+        self._compiled: CompiledStep | None = None  # the compiled step of the current episode(s), chosen at reset
         self._trail: deque = deque()
 
     # ----- task hooks ---------------------------------------------------------------------
@@ -177,11 +177,12 @@ class MechEnv(gym.Env):
         """Whether this env runs ``cls``'s hooks and the task ``helpers`` they call (e.g. a reward's
         ``potential``), none of them overridden in a subclass or set on the instance: the condition for
         using ``cls``'s compiled step, which stands for them."""
-        names = self.compiled_hooks + helpers
         key = (type(self), cls, helpers)
-        if key not in _SAME_HOOKS:
-            _SAME_HOOKS[key] = all(getattr(type(self), name) is getattr(cls, name) for name in names)
-        return _SAME_HOOKS[key] and not any(name in self.__dict__ for name in names)
+        same = _SAME_HOOKS.get(key)
+        if same is None:
+            names = frozenset(self.compiled_hooks + helpers)
+            same = _SAME_HOOKS[key] = names if all(getattr(type(self), n) is getattr(cls, n) for n in names) else frozenset()
+        return bool(same) and self.__dict__.keys().isdisjoint(same)
 
     def derived(self, name: str, state: np.ndarray, compute) -> np.ndarray:
         """``compute(state)``, computed once per state: for a quantity that several hooks of one
@@ -228,11 +229,13 @@ class MechEnv(gym.Env):
         for name in self.episode_parameters:
             if name in options:
                 parameters[name] = self.check_episode_parameter(name, options[name])
+        # chosen first: the episode's compiled step also builds its initial state where a task's
+        # sample_states has that arithmetic compiled (the gravitation tasks)
+        self._compiled = self.compiled_step() if fast_path.ENABLED else None
         if "state" in options:
             state = self.system.validate_state(options["state"])
         else:
             state = self.sample_state(self.np_random)
-        self._compiled = self.compiled_step() if fast_path.ENABLED else None
         if self._compiled is not None:
             return self._reset_compiled(state, parameters)
         self._trail = deque(maxlen=self.trail_length)
@@ -385,7 +388,9 @@ class MechEnv(gym.Env):
             self._window = None
 
 
-_SAME_HOOKS: dict[tuple[type, type], bool] = {}  # MechEnv.hooks_as_in, once per pair of classes
+# MechEnv.hooks_as_in, once per (class, task class, helpers): the names to check on the instance, or
+# an empty set where the class overrides one
+_SAME_HOOKS: dict[tuple, frozenset] = {}
 
 
 def _scalar(value):

@@ -257,8 +257,8 @@ class KeplerTransferEnv(_ThrustTask):
         # truncation resets every row of a vector env on the same step)
         a, e = self.start_orbit
         draws = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).reshape(len(rngs), 2)
-        compiled = self.compiled_step() if fast_path.ENABLED else None
-        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+        compiled = self._compiled  # the episode's compiled step, if any: the same arithmetic (the numpy below is its reference)
+        if compiled is not None:
             from mech_envs.envs import gravitation_fast
 
             return gravitation_fast.kepler_transfer_states(draws, compiled.parameters)
@@ -399,8 +399,10 @@ class _EarthMoonTask(_ThrustTask):
         return self.system.to_synodic(state)[..., :3]
 
     def _compiled_system_parameters(self):
-        s = self.system
-        return [*s.masses, s.gravitational_constant, *s.gm, self.max_thrust, self.dt, self.substeps, *self.primary_radii]
+        if not hasattr(self, "_system_numbers"):  # the system's constants, as floats, once
+            s = self.system
+            self._system_numbers = (*map(float, s.masses), float(s.gravitational_constant), *map(float, s.gm))
+        return [*self._system_numbers, self.max_thrust, self.dt, self.substeps, *self.primary_radii]
 
 
 class ThreeBodyStationKeepingEnv(_EarthMoonTask):
@@ -507,8 +509,8 @@ class ThreeBodyStationKeepingEnv(_EarthMoonTask):
         # rng.uniform would draw them one after another (it computes low + (high - low) * rng.random())
         # — then the arithmetic and the frame change for all rows at once
         u = np.array([rng.random(7) for rng in rngs]).reshape(len(rngs), 7)
-        compiled = self.compiled_step() if fast_path.ENABLED else None
-        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+        compiled = self._compiled  # the episode's compiled step, if any: the same arithmetic (the numpy below is its reference)
+        if compiled is not None:
             from mech_envs.envs import gravitation_fast
 
             return gravitation_fast.station_keeping_states(u, compiled.parameters)
@@ -728,8 +730,8 @@ class ThreeBodyTransferEnv(_EarthMoonTask):
     def sample_states(self, rngs):
         # per row the primaries' phase and the craft's angle; the states for all rows at once
         draws = np.array([(rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)) for rng in rngs]).reshape(len(rngs), 2)
-        compiled = self.compiled_step() if fast_path.ENABLED else None
-        if compiled is not None:  # the same arithmetic, compiled (the numpy below is its reference)
+        compiled = self._compiled  # the episode's compiled step, if any: the same arithmetic (the numpy below is its reference)
+        if compiled is not None:
             from mech_envs.envs import gravitation_fast
 
             return gravitation_fast.three_body_transfer_states(draws, compiled.parameters)
