@@ -65,11 +65,13 @@ class Layout:
             row += width
         self.observation_rows = slice(row, row + int(observation_dim))
         self.width = row + int(observation_dim)
-        # for single(): the info entries read from the output's values in one pass, then typed
-        self._term_keys = tuple("reward_" + name for name in self.terms)
-        self._info_names = tuple(name for name, _, _, _ in self._info_rows)
-        self._info_values = operator.itemgetter(*(r for _, r, _, _ in self._info_rows), 0)  # (…, 0): a tuple even for one entry
-        self._bool_names = tuple(name for name, _, width, kind in self._info_rows if kind is bool)
+        # for single(): the info dict's keys and the output rows they read, in one pass, then typed
+        term_keys = tuple("reward_" + name for name in self.terms)
+        info_names = tuple(name for name, _, _, _ in self._info_rows)
+        info_rows = tuple(r for _, r, _, _ in self._info_rows)
+        self._with_terms = (("numerical_error", *term_keys, *info_names), operator.itemgetter(2, *range(3, 3 + len(term_keys)), *info_rows))
+        self._without_terms = (("numerical_error", *info_names), operator.itemgetter(2, *info_rows))
+        self._bool_names = ("numerical_error",) + tuple(name for name, _, width, kind in self._info_rows if kind is bool)
         self._int_names = tuple(name for name, _, width, kind in self._info_rows if kind is int)
         self._vectors = tuple((name, r, width) for name, r, width, _ in self._info_rows if width > 1)
         self._start_columns, column = [], 0
@@ -102,10 +104,8 @@ class Layout:
         flat = out.reshape(-1)
         values = flat.tolist()
         bad = values[2] != 0.0
-        info = {"numerical_error": bad}
-        if not (bad or reset):  # a failed step has no reward terms
-            info.update(zip(self._term_keys, values[3:3 + len(self._term_keys)]))
-        info.update(zip(self._info_names, self._info_values(values)))
+        keys, pick = self._without_terms if (bad or reset) else self._with_terms  # a failed step has no reward terms
+        info = dict(zip(keys, pick(values)))
         for name in self._bool_names:
             info[name] = info[name] != 0.0
         for name in self._int_names:
