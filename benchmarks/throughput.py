@@ -133,16 +133,16 @@ imported = time.perf_counter()
 out = [imported - start]
 for env_id in sys.argv[1:]:
     env = gym.make(env_id)
-    env.reset(seed=0)
     t = time.perf_counter()
-    env.step(env.action_space.sample())  # the first step compiles, or loads, the kernel it needs
+    env.reset(seed=0)  # the first reset and step compile, or load, the kernels they need
+    env.step(env.action_space.sample())
     out.append(time.perf_counter() - t)
 print(*out)
 """
 
 
 def compile_times(ids) -> list[tuple[str, float, float]]:
-    """First-step cost per id in a fresh process: compiling into an empty cache, then loading it."""
+    """First reset and step per id in a fresh process: compiling into an empty cache, then loading it."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache}
         runs = [[float(v) for v in subprocess.run([sys.executable, "-c", COMPILE_SCRIPT, *ids], capture_output=True, text=True,
@@ -335,7 +335,7 @@ def main(argv=None) -> int:
         sb3_lines += [f"| {name} | {fmt(learn)} | {fmt(alone)} |" for name, learn, alone in ppo_rates(sb3_id)]
     compile_lines = []
     if not args.quick and fast.ENABLED:
-        compile_lines = ["| id | first step, empty kernel cache (compiles) | first step, warm cache (loads) |", "|---|---|---|"]
+        compile_lines = ["| id | first reset + step, empty kernel cache (compiles) | the same, warm cache (loads) |", "|---|---|---|"]
         compile_lines += [f"| {env_id} | {cold:.2f} s | {warm:.2f} s |" for env_id, cold, warm in compile_times(args.ids)]
     load_end = os.getloadavg()
 
@@ -364,7 +364,7 @@ def main(argv=None) -> int:
         report += ["", "SB3 PPO end to end (n_steps 256, batch 256, 4 epochs, one torch thread, 8192 steps after 2048 of "
                    "warm-up; env-steps/s): with the env this fast the learner is the bottleneck.", "", "\n".join(sb3_lines)]
     if compile_lines:
-        report += ["", "First use of the compiled kernels: the first step of each id in a fresh process, in order (a kernel "
+        report += ["", "First use of the compiled kernels: the first reset and step of each id in a fresh process, in order (a kernel "
                    "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
                    "numba's own start-up):", "", "\n".join(compile_lines)]
     text = "\n".join(report)
