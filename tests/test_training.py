@@ -31,6 +31,14 @@ def test_ppo_trains_resumes_and_evaluates(tmp_path):
     assert summary["results"]["classical"]["success_rate"] == 1.0
     for name in ("report.md", "learning_curve.png", "trajectories.png", "episode.gif"):
         assert (out / name).stat().st_size > 0, name
+    # the same --out again: refused, unless --overwrite, which starts over (no old episodes in the curve)
+    again = ["--env", ENV, "--algo", "ppo", "--timesteps", "512", "--n-envs", "2", "--out", str(out), "--no-progress"]
+    with pytest.raises(SystemExit):
+        train.main(again)
+    train.main([*again, "--overwrite"])
+    record = json.loads((out / "run.json").read_text())
+    assert record["timesteps"] == 512 and len(record["segments"]) == 1 and not (out / "eval.json").exists()
+    assert evaluate.learning_curve(out)[0][-1] <= 512
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
@@ -38,6 +46,15 @@ def test_off_policy_algorithms_train(tmp_path, algo):
     out = tmp_path / algo
     train.main(["--env", "mech_envs/NutationDamping-v0", "--algo", algo, "--timesteps", "300", "--out", str(out), "--no-progress"])
     assert json.loads((out / "run.json").read_text())["timesteps"] == 300
+
+
+def test_evaluate_takes_several_baselines_and_refuses_a_missing_run(tmp_path, capsys):
+    evaluate.main(["--baseline", "classical", "zero", "--env", "mech_envs/NutationDamping-v0", "--episodes", "1", "--no-video",
+                   "--out", str(tmp_path)])
+    assert set(json.loads((tmp_path / "eval.json").read_text())["results"]) == {"classical", "zero"}
+    assert f"wrote {tmp_path}/report.md" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        evaluate.main([str(tmp_path / "missing")])
 
 
 def test_env_kwargs_reach_the_env(tmp_path):

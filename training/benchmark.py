@@ -36,7 +36,7 @@ def run_job(env_id: str, algo: str, seed: int, timesteps: int | None, n_envs: in
 
     torch.set_num_threads(1)
     run_dir = pathlib.Path(out_root) / default_run_dir(env_id, algo, seed).name
-    record = train(env_id, algo, timesteps, seed, n_envs, out=run_dir, progress_bar=False)
+    record = train(env_id, algo, timesteps, seed, n_envs, out=run_dir, progress_bar=False, overwrite=True)
     summary = evaluate_run(run_dir, None, episodes, video=False)
     return {"env": env_id, "algo": algo, "seed": seed, "timesteps": record["timesteps"], "wall_s": record["wall_s"],
             "commit": record["commit"], "results": summary["results"]}

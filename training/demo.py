@@ -66,7 +66,7 @@ def main(argv=None) -> None:
     agent_dir = args.out / "agent"
     if args.timesteps > 0:
         print(f"[1/3] training PPO on {ENV_ID} for {args.timesteps} steps ...", flush=True)
-        record = train(ENV_ID, "ppo", args.timesteps, args.seed, out=agent_dir, progress_bar=True)
+        record = train(ENV_ID, "ppo", args.timesteps, args.seed, out=agent_dir, progress_bar=True, overwrite=True)
         print(f"      {record['timesteps']} steps in {record['wall_s']} s", flush=True)
     print(f"[2/3] evaluating on {args.episodes} seeded episodes ...", flush=True)
     summary = evaluate.evaluate_run(agent_dir if args.timesteps > 0 else None, ENV_ID, args.episodes, out=args.out)

@@ -193,7 +193,8 @@ def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int
     results = {name: evaluate_policy(env_id, policy, episodes, env_kwargs) for name, policy in policies.items()}
     out = pathlib.Path(out or run_dir or pathlib.Path("runs") / f"baseline_{env_id.split('/')[-1]}")
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results}
+    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results,
+               "out": str(out)}
     if record:
         summary["run"] = {k: record[k] for k in ("algo", "seed", "timesteps", "wall_s", "commit")}
     (out / "eval.json").write_text(json.dumps(summary, indent=2))
@@ -233,7 +234,8 @@ def write_report(out: pathlib.Path, summary: dict, has_curve: bool, video: bool)
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", nargs="?", type=pathlib.Path)
-    parser.add_argument("--baseline", choices=BASELINES, action="append", help="evaluate only these baselines (with --env)")
+    parser.add_argument("--baseline", choices=BASELINES, action="extend", nargs="+", metavar="NAME",
+                        help=f"evaluate only these baselines, of {', '.join(BASELINES)} (with --env)")
     parser.add_argument("--env", default=None)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", type=pathlib.Path, default=None)
@@ -241,9 +243,12 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if args.run_dir is None and not (args.baseline and args.env):
         parser.error("give RUN_DIR, or --baseline NAME with --env ID")
+    if args.run_dir is not None and not (args.run_dir / "run.json").exists():
+        parser.error(f"{args.run_dir} is not a run directory (no run.json): train one with python -m training.train")
     summary = evaluate_run(args.run_dir, args.env, args.episodes, args.out, tuple(args.baseline or BASELINES), not args.no_video)
     for name, r in summary["results"].items():
         print(f"{name:>10}: return {r['return_mean']:9.2f} ± {r['return_std']:.2f}   success {r['success_rate']:.0%}")
+    print(f"wrote {summary['out']}/report.md, eval.json and the pictures")
 
 
 if __name__ == "__main__":

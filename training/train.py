@@ -1,18 +1,22 @@
 """Train an SB3 agent on a mech_envs task.
 
     python -m training.train --env mech_envs/IntermediateAxis-v0 --algo ppo [--timesteps N] [--seed S]
-        [--n-envs K] [--env-kwargs max_torque=0.01 ...] [--out runs/NAME] [--resume]
+        [--n-envs K] [--env-kwargs max_torque=0.01 ...] [--out runs/NAME] [--resume | --overwrite]
 
 Hyperparameters come from ``training/hyperparams/<algo>.yml`` (rl-zoo3's format, keyed by env id).
 A run directory holds ``model.zip``, ``vecnormalize.pkl`` (observation/reward statistics, saved with
 the model), ``checkpoints/``, ``tb/`` (TensorBoard), ``monitor/segment<k>/`` (per-episode CSVs of
 each training segment: the learning curve) and ``run.json`` (arguments, hyperparameters, commit, wall time, steps done).  Ctrl-C (SIGINT)
 saves the model before exiting; ``--resume`` continues from the saved model up to ``--timesteps``.
+A run directory that holds a run already is refused unless ``--resume`` or ``--overwrite`` (which
+deletes it first) says what to do with it: new files beside an old run's would mix the two (its
+learning curve would join both runs' episodes).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import ast
 import json
 import pathlib
@@ -72,8 +76,9 @@ def default_run_dir(env_id: str, algo: str, seed: int) -> pathlib.Path:
 
 def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None,
           env_kwargs: dict | None = None, out: pathlib.Path | None = None, resume: bool = False, progress_bar: bool = True,
-          checkpoint_every: int = 50_000, conf_file: pathlib.Path | None = None, verbose: int = 0) -> dict:
-    """Train (or resume) one run; returns the run record written to ``run.json``."""
+          checkpoint_every: int = 50_000, conf_file: pathlib.Path | None = None, verbose: int = 0, overwrite: bool = False) -> dict:
+    """Train (or resume) one run; returns the run record written to ``run.json``.  A non-empty ``out``
+    needs ``resume`` (continue it) or ``overwrite`` (delete it first)."""
     from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -82,6 +87,11 @@ def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: in
     n_envs = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
     env_kwargs = env_kwargs or {}
     out = pathlib.Path(out or default_run_dir(env_id, algo, seed))
+    if not resume and out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"{out} holds a run already: continue it with --resume, start it over with --overwrite, "
+                                  "or give another --out")
+        shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
     record_path = out / "run.json"
     previous = json.loads(record_path.read_text()) if resume and record_path.exists() else {}
@@ -140,11 +150,17 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=pathlib.Path, default=None, help="run directory (default runs/<Env>_<algo>_s<seed>)")
     parser.add_argument("--conf-file", type=pathlib.Path, default=None, help="YAML file (default training/hyperparams/<algo>.yml)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its model.zip")
+    parser.add_argument("--overwrite", action="store_true", help="delete the run in --out, if any, and start over")
     parser.add_argument("--checkpoint-every", type=int, default=50_000)
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
-    record = train(args.env, args.algo, args.timesteps, args.seed, args.n_envs, parse_env_kwargs(args.env_kwargs), args.out,
-                   args.resume, not args.no_progress, args.checkpoint_every, args.conf_file)
+    if args.resume and args.overwrite:
+        parser.error("--resume continues a run, --overwrite deletes it: give one")
+    try:
+        record = train(args.env, args.algo, args.timesteps, args.seed, args.n_envs, parse_env_kwargs(args.env_kwargs), args.out,
+                       args.resume, not args.no_progress, args.checkpoint_every, args.conf_file, overwrite=args.overwrite)
+    except (FileExistsError, FileNotFoundError) as error:
+        parser.error(str(error))
     print(f"{record['env']} {record['algo']} seed {record['seed']}: {record['timesteps']} steps in {record['wall_s']} s "
           f"-> {args.out or default_run_dir(args.env, args.algo, args.seed)}")
 
