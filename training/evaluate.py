@@ -161,8 +161,12 @@ def plot_trajectories(episodes: dict[str, dict], dt: float, path: pathlib.Path) 
 
 
 def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: float, fps: int = 15) -> None:
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw, ImageFont
 
+    try:  # Pillow's own scalable font (with FreeType); its tiny bitmap font squeezes the spaces out
+        font = ImageFont.load_default(size=15)
+    except (TypeError, OSError):
+        font = ImageFont.load_default()
     names = list(tiles)
     n = max(len(v) for v in tiles.values())
     images = []
@@ -171,8 +175,11 @@ def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: flo
         image = Image.fromarray(np.hstack(row))
         draw = ImageDraw.Draw(image)
         for j, name in enumerate(names):
-            draw.text((10 + j * row[0].shape[1], 10), name, fill=(20, 20, 20))
-        draw.text((10, row[0].shape[0] - 20), f"t = {i * seconds_per_frame:5.2f} s", fill=(20, 20, 20))
+            draw.text((10 + j * row[0].shape[1], 10), name, fill=(20, 20, 20), font=font)
+            if i >= len(tiles[name]):  # its episode ended (terminated): the last frame stays
+                draw.text((10 + j * row[0].shape[1], 30), f"episode ended at t = {(len(tiles[name]) - 1) * seconds_per_frame:.2f} s",
+                          fill=(170, 30, 30), font=font)
+        draw.text((10, row[0].shape[0] - 24), f"t = {i * seconds_per_frame:5.2f} s", fill=(20, 20, 20), font=font)
         images.append(image.convert("P", palette=Image.ADAPTIVE))
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
 
