@@ -438,3 +438,11 @@ def test_compiled_vector_env_matches_the_hooks(env_id, monkeypatch):
                 np.testing.assert_array_equal(info_fast[key], info_hooks[key], err_msg=key)
             else:  # entries a mask marks absent are 0 on both paths (Gymnasium's convention)
                 np.testing.assert_allclose(info_fast[key], info_hooks[key], rtol=1e-12, atol=1e-12, err_msg=key)
+
+
+def test_the_rigid_body_kernels_use_the_tasks_turn_limit():
+    """The kernels keep the limit as their own constant (numba freezes a global at compile time, and
+    the cache would not notice an edit in envs/rigid_body.py): the two must agree."""
+    from mech_envs.envs import rigid_body, rigid_body_fast
+
+    assert rigid_body_fast.MAX_TURN_PER_SUBSTEP == rigid_body.MAX_TURN_PER_SUBSTEP

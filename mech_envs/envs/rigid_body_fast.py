@@ -18,7 +18,7 @@ from mech_envs.envs.compiled import accept_column, clip, columns, drift, drift3,
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import rigid_body_fast as body
 
-MAX_TURN_PER_SUBSTEP = 0.5  # envs.rigid_body.MAX_TURN_PER_SUBSTEP (tests/test_fast.py checks they agree)
+MAX_TURN_PER_SUBSTEP = 0.5  # envs.rigid_body.MAX_TURN_PER_SUBSTEP, frozen into the kernels (tests/test_fast.py checks they agree)
 
 
 @inline
