@@ -39,6 +39,12 @@ def test_ppo_trains_resumes_and_evaluates(tmp_path):
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] == 512 and len(record["segments"]) == 1 and not (out / "eval.json").exists()
     assert evaluate.learning_curve(out)[0][-1] <= 512
+    other = tmp_path / "mine"  # a folder of the user's: never deleted
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    with pytest.raises(SystemExit):
+        train.main(["--env", ENV, "--timesteps", "512", "--out", str(other), "--no-progress", "--overwrite"])
+    assert (other / "notes.txt").read_text() == "keep"
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

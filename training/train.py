@@ -10,7 +10,8 @@ each training segment: the learning curve) and ``run.json`` (arguments, hyperpar
 saves the model before exiting; ``--resume`` continues from the saved model up to ``--timesteps``.
 A run directory that holds a run already is refused unless ``--resume`` or ``--overwrite`` (which
 deletes it first) says what to do with it: new files beside an old run's would mix the two (its
-learning curve would join both runs' episodes).
+learning curve would join both runs' episodes).  A non-empty directory without a ``run.json`` is
+refused either way.
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: in
     env_kwargs = env_kwargs or {}
     out = pathlib.Path(out or default_run_dir(env_id, algo, seed))
     if not resume and out.is_dir() and any(out.iterdir()):
+        if not (out / "run.json").exists():  # never delete a folder this script did not write
+            raise FileExistsError(f"{out} holds files but no run (no run.json): give an empty or new --out")
         if not overwrite:
             raise FileExistsError(f"{out} holds a run already: continue it with --resume, start it over with --overwrite, "
                                   "or give another --out")
