@@ -101,28 +101,34 @@ class BatchedEpisodes:
             raise RuntimeError("the first reset must reset every sub-env")
         everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
         if everything:  # chosen first: the compiled step may build the sampled states (MechEnv.reset)
+            previous = self.compiled, task._compiled, self._output
             self.compiled = task._compiled = task.compiled_step() if fast_path.ENABLED else None
             self._output = None
-        new = np.empty((rows.size, task.system.state_dim))
-        parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
-        sampled = []  # (j, row) of the rows whose state is drawn rather than given
-        for j, row in enumerate(rows.tolist()):
-            seed = None if seeds is None else seeds[j]
-            if seed is not None or self.rngs[row] is None:
-                self.rngs[row], _ = seeding.np_random(seed)
-            given = None if states is None else states[j]
-            if given is not None and self.started:  # a replayed state keeps its row's episode parameters
-                drawn = {name: self.memory[name][row] for name in task.episode_parameters}
-            else:  # drawn before the state, as in MechEnv.reset
-                drawn = task.sample_episode(self.rngs[row])
-            for name, value in drawn.items():
-                parameters[name][j] = value
-            if given is None:
-                sampled.append((j, row))
-            else:
-                new[j] = task.system.validate_state(given)
-        if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
-            new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
+        try:
+            new = np.empty((rows.size, task.system.state_dim))
+            parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
+            sampled = []  # (j, row) of the rows whose state is drawn rather than given
+            for j, row in enumerate(rows.tolist()):
+                seed = None if seeds is None else seeds[j]
+                if seed is not None or self.rngs[row] is None:
+                    self.rngs[row], _ = seeding.np_random(seed)
+                given = None if states is None else states[j]
+                if given is not None and self.started:  # a replayed state keeps its row's episode parameters
+                    drawn = {name: self.memory[name][row] for name in task.episode_parameters}
+                else:  # drawn before the state, as in MechEnv.reset
+                    drawn = task.sample_episode(self.rngs[row])
+                for name, value in drawn.items():
+                    parameters[name][j] = value
+                if given is None:
+                    sampled.append((j, row))
+                else:
+                    new[j] = task.system.validate_state(given)
+            if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
+                new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
+        except Exception:
+            if everything:  # a refused reset leaves the episodes as they were
+                self.compiled, task._compiled, self._output = previous
+            raise
         if self.compiled is not None:
             self._begin_rows(rows, new, parameters, everything)
             self.started = True

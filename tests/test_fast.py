@@ -446,3 +446,24 @@ def test_the_rigid_body_kernels_use_the_tasks_turn_limit():
     from mech_envs.envs import rigid_body, rigid_body_fast
 
     assert rigid_body_fast.MAX_TURN_PER_SUBSTEP == rigid_body.MAX_TURN_PER_SUBSTEP
+
+
+def test_a_refused_reset_leaves_the_episode_as_it_was():
+    env = gym.make("mech_envs/IntermediateAxis-v0").unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+    before, compiled = env.state, env._compiled
+    with pytest.raises(ValueError, match="quaternion"):
+        env.reset(options={"state": np.r_[2.0, 0, 0, 0, 0, 1, 0]})
+    assert env._compiled is compiled
+    np.testing.assert_array_equal(env.state, before)
+    env.step(np.zeros(3))  # the episode goes on
+
+
+def test_a_layout_without_info_entries():
+    from mech_envs.envs.compiled import Layout
+
+    layout = Layout(memory=(), start=(), terms=("a",), info=(), observation_dim=2)
+    observation, reward, terminated, info = layout.single(np.array([[1.5], [0.0], [0.0], [0.25], [3.0], [4.0]]))
+    assert reward == 1.5 and not terminated and info == {"numerical_error": False, "reward_a": 0.25}
+    assert observation.tolist() == [3.0, 4.0]

@@ -61,6 +61,8 @@ def test_evaluate_takes_several_baselines_and_refuses_a_missing_run(tmp_path, ca
     assert f"wrote {tmp_path}/report.md" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         evaluate.main([str(tmp_path / "missing")])
+    evaluate.main(["--baseline", "random", "--env", "mech_envs/NutationDamping-v0", "--episodes", "1", "--out", str(tmp_path / "random")])
+    assert (tmp_path / "random" / "episode.gif").stat().st_size > 0  # a lone baseline is pictured too
 
 
 def test_env_kwargs_reach_the_env(tmp_path):

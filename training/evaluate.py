@@ -165,7 +165,7 @@ def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: flo
 
     try:  # Pillow's own scalable font (with FreeType); its tiny bitmap font squeezes the spaces out
         font = ImageFont.load_default(size=15)
-    except (TypeError, OSError):
+    except (TypeError, OSError, ImportError):  # an older Pillow, or one without FreeType
         font = ImageFont.load_default()
     names = list(tiles)
     n = max(len(v) for v in tiles.values())
@@ -200,14 +200,14 @@ def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int
     results = {name: evaluate_policy(env_id, policy, episodes, env_kwargs) for name, policy in policies.items()}
     out = pathlib.Path(out or run_dir or pathlib.Path("runs") / f"baseline_{env_id.split('/')[-1]}")
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results,
-               "out": str(out)}
+    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results}
     if record:
         summary["run"] = {k: record[k] for k in ("algo", "seed", "timesteps", "wall_s", "commit")}
     (out / "eval.json").write_text(json.dumps(summary, indent=2))
+    summary["out"] = str(out)  # for the caller; not in eval.json (a path of this machine)
 
     # pictures of one episode (the first evaluation seed) under the trained policy and the baselines
-    shown = [k for k in ("trained", "zero", "classical") if k in policies]
+    shown = [k for k in ("trained", "zero", "classical") if k in policies] or list(policies)
     env = gym.make(env_id, render_mode="rgb_array" if video else None, **env_kwargs)
     episodes_shown = {name: run_episode(env, policies[name], EVAL_SEED, frames=video) for name in shown}
     plot_trajectories(episodes_shown, probe.unwrapped.dt, out / "trajectories.png")
@@ -242,7 +242,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", nargs="?", type=pathlib.Path)
     parser.add_argument("--baseline", choices=BASELINES, action="extend", nargs="+", metavar="NAME",
-                        help=f"evaluate only these baselines, of {', '.join(BASELINES)} (with --env)")
+                        help=f"evaluate only these baselines, of {', '.join(BASELINES)} (with --env; a RUN_DIR goes before it)")
     parser.add_argument("--env", default=None)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", type=pathlib.Path, default=None)

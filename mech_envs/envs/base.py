@@ -231,11 +231,12 @@ class MechEnv(gym.Env):
                 parameters[name] = self.check_episode_parameter(name, options[name])
         # chosen first: the episode's compiled step also builds its initial state where a task's
         # sample_states has that arithmetic compiled (the gravitation tasks)
-        self._compiled = self.compiled_step() if fast_path.ENABLED else None
-        if "state" in options:
-            state = self.system.validate_state(options["state"])
-        else:
-            state = self.sample_state(self.np_random)
+        previous, self._compiled = self._compiled, self.compiled_step() if fast_path.ENABLED else None
+        try:
+            state = self.system.validate_state(options["state"]) if "state" in options else self.sample_state(self.np_random)
+        except Exception:
+            self._compiled = previous  # a refused reset leaves the episode as it was
+            raise
         if self._compiled is not None:
             return self._reset_compiled(state, parameters)
         self._trail = deque(maxlen=self.trail_length)

@@ -399,10 +399,11 @@ class _EarthMoonTask(_ThrustTask):
         return self.system.to_synodic(state)[..., :3]
 
     def _compiled_system_parameters(self):
-        if not hasattr(self, "_system_numbers"):  # the system's constants, as floats, once
-            s = self.system
-            self._system_numbers = (*map(float, s.masses), float(s.gravitational_constant), *map(float, s.gm))
-        return [*self._system_numbers, self.max_thrust, self.dt, self.substeps, *self.primary_radii]
+        s = self.system
+        cached = getattr(self, "_system_numbers", None)
+        if cached is None or cached[0] is not s:  # the system's constants as floats, once per system
+            cached = self._system_numbers = (s, (*map(float, s.masses), float(s.gravitational_constant), *map(float, s.gm)))
+        return [*cached[1], self.max_thrust, self.dt, self.substeps, *self.primary_radii]
 
 
 class ThreeBodyStationKeepingEnv(_EarthMoonTask):
