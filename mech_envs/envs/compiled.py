@@ -192,6 +192,13 @@ def accept_column(states, x, r, bad):
 
 
 @inline
+def no_reward(out, r, terms):
+    """A start's reward, flags and reward terms: all 0."""
+    for j in range(3 + terms):
+        out[j, r] = 0.0
+
+
+@inline
 def clip(x, low, high):
     """``x`` clipped to [low, high] (numpy's ``clip`` for a finite x)."""
     return min(max(x, low), high)

@@ -14,7 +14,7 @@ import numpy as np
 
 from mech_envs import fast
 from mech_envs.envs import compiled
-from mech_envs.envs.compiled import accept_column, clip, clipped, columns, drift, drift3, finite_column, nonfinite_rows
+from mech_envs.envs.compiled import accept_column, clip, clipped, columns, drift, drift3, finite_column, no_reward, nonfinite_rows
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import gravitation_fast as physics
 
@@ -204,13 +204,6 @@ def write_invariants(out, row, s, r, f, m0, m1, m2, g, gm0, gm1, start):
     out[row + 10, r] = drift3(l0, l1, l2, start[r, 4], start[r, 5], start[r, 6])
     out[row + 11, r] = drift(c, start[r, 7])
     return c
-
-
-@inline
-def no_reward(out, r, terms):
-    """A start's reward, flags and reward terms: all 0."""
-    for j in range(3 + terms):
-        out[j, r] = 0.0
 
 
 @inline

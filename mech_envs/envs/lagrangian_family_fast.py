@@ -12,7 +12,7 @@ import math
 
 from mech_envs import fast
 from mech_envs.envs import compiled
-from mech_envs.envs.compiled import accept_column, clip, columns, drift, finite_column, nonfinite_rows
+from mech_envs.envs.compiled import accept_column, clip, columns, drift, finite_column, no_reward, nonfinite_rows
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import lagrangian_family_fast as physics
 from mech_envs.systems import sliding_wedge, spherical_pendulum
@@ -70,13 +70,6 @@ def bob_report(out, r, states, start, terminated, p):
     out[13, r], out[14, r], out[15, r] = clip(rx / length, -1.0, 1.0), clip(ry / length, -1.0, 1.0), clip(rz / length, -1.0, 1.0)
     out[16, r], out[17, r], out[18, r] = clip(w1 / natural_rate, -bound, bound), clip(w2 / natural_rate, -bound, bound), clip(w3 / natural_rate, -bound, bound)
     return w1, w2, w3, tilt
-
-
-@inline
-def no_reward(out, r, terms):
-    """A start's reward, flags and reward terms: all 0."""
-    for j in range(3 + terms):
-        out[j, r] = 0.0
 
 
 def _kernels(cache_key):

@@ -14,7 +14,7 @@ import numpy as np
 
 from mech_envs import fast
 from mech_envs.envs import compiled
-from mech_envs.envs.compiled import accept_column, clip, columns, drift, drift3, finite_column, nonfinite_rows
+from mech_envs.envs.compiled import accept_column, clip, columns, drift, drift3, finite_column, no_reward, nonfinite_rows
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import rigid_body_fast as body
 
@@ -119,13 +119,6 @@ def top_report(out, r, states, start, terminated, p):
     out[12, r] = abs(theta - target) < math.radians(2.0) and math.hypot(o1, o2) < 0.15 and not terminated
     out[13, r], out[14, r], out[15, r], out[16, r] = clip(o0, -bound, bound), clip(o1, -bound, bound), clip(o2, -bound, bound), clip(o3, -bound, bound)
     return o0, o1, o2
-
-
-@inline
-def no_reward(out, r, terms):
-    """A start's reward, flags and reward terms: all 0."""
-    for j in range(3 + terms):
-        out[j, r] = 0.0
 
 
 def _kernels(cache_key):
