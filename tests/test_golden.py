@@ -1,0 +1,46 @@
+"""Every registered v0 id still behaves as recorded before the task layer was rewritten.
+
+tests/golden/rollouts.npz holds single-env and vector-env rollouts (seeds, random actions, some out of
+range) recorded on main by tests/golden/record.py; a deliberate change of a v0 task's dynamics or
+reward is a new version (-v1), never a new recording.
+"""
+
+import sys
+import pathlib
+
+import numpy as np
+import pytest
+
+import mech_envs
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent / "golden"))
+import record  # noqa: E402
+
+GOLDEN = np.load(record.PATH)
+# drifts of invariants that start at ~1e-16 (|x - x0| / 1e-12): rounding noise, not behaviour (README);
+# the invariants themselves are compared
+NOISE = ("info/linear_momentum_drift", "info/eccentricity_vector_drift")
+
+
+def _compare(prefix: str, now: dict[str, np.ndarray]) -> None:
+    stored = {k[len(prefix):]: GOLDEN[k] for k in GOLDEN.files if k.startswith(prefix)}
+    assert sorted(now) == sorted(stored), f"{prefix}: keys differ: {sorted(set(now) ^ set(stored))}"
+    for key, value in stored.items():
+        if key in NOISE:
+            continue
+        if value.dtype.kind in "bU":
+            np.testing.assert_array_equal(now[key], value, err_msg=f"{prefix}{key}")
+        else:
+            scale = max(1.0, float(np.nanmax(np.abs(value))) if value.size and not np.all(np.isnan(value)) else 1.0)
+            np.testing.assert_allclose(now[key], value, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{prefix}{key}")
+
+
+@pytest.mark.parametrize("seed", record.SEEDS)
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_single_env_matches_golden_rollout(env_id, seed):
+    _compare(f"{env_id}|single|{seed}|", record.single(env_id, seed))
+
+
+@pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
+def test_vector_env_matches_golden_rollout(env_id):
+    _compare(f"{env_id}|vector|0|", record.vector(env_id, 0))
