@@ -36,3 +36,28 @@ def finite_vector(name: str, value, length: int) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr}")
     return arr
+
+
+# ----- checks as values: ``check(name, value) -> value``, for declared task arguments ----------
+def greater_than_zero(name: str, value) -> float:
+    """:func:`positive`."""
+    return positive(name, value)
+
+
+def at_least_zero(name: str, value) -> float:
+    """:func:`positive` with ``allow_zero``."""
+    return positive(name, value, allow_zero=True)
+
+
+def integer(minimum: int):
+    """A check of :func:`integer_at_least` ``minimum``."""
+    def check(name: str, value) -> int:
+        return integer_at_least(name, value, minimum)
+    return check
+
+
+def within(low: float, high: float):
+    """A check of :func:`in_range` [low, high]."""
+    def check(name: str, value) -> float:
+        return in_range(name, value, low, high)
+    return check

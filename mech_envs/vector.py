@@ -102,7 +102,7 @@ class BatchedEpisodes:
         everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
         if everything:  # chosen first: the compiled step may build the sampled states (MechEnv.reset)
             previous = self.compiled, task._compiled, self._output
-            self.compiled = task._compiled = task.compiled_step() if fast_path.ENABLED else None
+            self.compiled = task._compiled = task.episode_step()
             self._output = None
         try:
             new = np.empty((rows.size, task.system.state_dim))
@@ -174,7 +174,7 @@ class BatchedEpisodes:
     def task_changed(self) -> None:
         """Read the task's parameters anew (after ``set_attr``): the compiled step takes them as numbers."""
         if self.compiled is not None:
-            compiled = self.task.compiled_step()
+            compiled = self.task.episode_step()
             if compiled is None or compiled.layout is not self.compiled.layout:
                 raise RuntimeError("the task no longer has the compiled step it started with: reset every sub-env")
             self.compiled = self.task._compiled = compiled

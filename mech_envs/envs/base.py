@@ -10,6 +10,7 @@ which then runs instead of the hooks, with the hooks as its tested reference.
 
 from __future__ import annotations
 
+import inspect
 from collections import deque
 from typing import Any
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from mech_envs import arrays, validation
 from mech_envs import fast as fast_path
+from mech_envs.envs import task as task_layer
 from mech_envs.envs.compiled import CompiledStep
 from mech_envs.systems.base import System, relative_drift
 
@@ -37,13 +39,34 @@ class MechEnv(gym.Env):
     #: with a render_mode: a frame can be drawn only then)
     trail_length: int = 0
 
+    #: a task written once (:mod:`mech_envs.envs.task`): its constructor arguments, generated into
+    #: ``__init__`` and the docstring's ``{arguments}`` table, and its records; its formulas are
+    #: static methods.  None: a task of hooks (below).
+    arguments: tuple[task_layer.Argument, ...] | None = None
+    layout: task_layer.TaskLayout | None = None
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "arguments" in cls.__dict__ and cls.arguments is not None:
+            _generate_constructor(cls)
+
+    def setup(self) -> None:
+        """A task written once: build ``self.system`` from the arguments (already attributes),
+        call :meth:`start_env`, then set the spaces and the record's derived values."""
+        raise NotImplementedError
+
+    def start_env(self, system: System, render_mode: str | None) -> None:
+        """:meth:`__init__` of a task written once (its arguments give ``dt`` and ``substeps``)."""
+        MechEnv.__init__(self, system, dt=self.dt, substeps=self.substeps, max_control=None, render_mode=render_mode)
+
     def __init__(self, system: System, *, dt: float, substeps: int, max_control, render_mode: str | None = None):
         self.system = system
         self.dt = validation.positive("dt", dt)
         self.substeps = validation.integer_at_least("substeps", substeps, 1)
-        self.max_control = np.broadcast_to(np.asarray(max_control, dtype=np.float64), (self.action_dim,)).copy()
-        if not np.all(np.isfinite(self.max_control) & (self.max_control >= 0)):
-            raise ValueError(f"the control limit must be finite and >= 0, got {max_control!r}")
+        if max_control is not None:
+            self.max_control = np.broadcast_to(np.asarray(max_control, dtype=np.float64), (self.action_dim,)).copy()
+            if not np.all(np.isfinite(self.max_control) & (self.max_control >= 0)):
+                raise ValueError(f"the control limit must be finite and >= 0, got {max_control!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
@@ -64,14 +87,33 @@ class MechEnv(gym.Env):
 
     def sample_state(self, rng: np.random.Generator) -> np.ndarray:
         """The initial state distribution (one state, float64)."""
+        if self.layout is not None:
+            return self.sample_states([rng])[0]
         raise NotImplementedError
 
     def sample_states(self, rngs) -> np.ndarray:
         """Initial states of several episodes, one generator each, ``(len(rngs), n)``: :meth:`sample_state`
-        of each by default.  A task whose initial state costs more to build than to draw overrides
-        both: this draws row by row and builds the batch at once, and ``sample_state(rng)`` is
-        ``sample_states([rng])[0]`` (a vector env resets up to hundreds of rows a step)."""
-        return np.stack([self.sample_state(rng) for rng in rngs])
+        of each by default.  A task written once draws each row (:meth:`draw`) and builds the
+        batch at once with its ``initial_state`` formula, where it has one."""
+        if self.layout is None:
+            return np.stack([self.sample_state(rng) for rng in rngs])
+        draws = np.array([self.draw(rng) for rng in rngs], dtype=np.float64).reshape(len(rngs), -1)
+        step = self._compiled if self._compiled is not None else self.episode_step()
+        return draws if step.build is None else step.build(draws, step.parameters)
+
+    def draw(self, rng: np.random.Generator):
+        """A task written once: the random numbers of one start (the state itself where the task has
+        no ``initial_state`` formula, else its draws record ``layout.draws``)."""
+        raise NotImplementedError
+
+    def episode_step(self) -> CompiledStep | None:
+        """The step of the next episode(s): the compiled driver of a task written once (its numpy
+        reference driver without numba, with ``MECH_ENVS_FAST=0``, or where its formulas do not
+        compile); for a task of hooks its :meth:`compiled_step`, or None (the hooks)."""
+        if self.layout is None:
+            return self.compiled_step() if fast_path.ENABLED else None
+        step = task_layer.compiled_step(self) if fast_path.ENABLED else None
+        return step if step is not None else task_layer.reference_step(self)
 
     #: names of the task attributes drawn anew each episode (e.g. ``("target",)``); see
     #: :meth:`sample_episode`.  They travel in the episode's memory, one value per row, and
@@ -231,7 +273,7 @@ class MechEnv(gym.Env):
                 parameters[name] = self.check_episode_parameter(name, options[name])
         # chosen first: the episode's compiled step also builds its initial state where a task's
         # sample_states has that arithmetic compiled (the gravitation tasks)
-        previous, self._compiled = self._compiled, self.compiled_step() if fast_path.ENABLED else None
+        previous, self._compiled = self._compiled, self.episode_step()
         try:
             state = self.system.validate_state(options["state"]) if "state" in options else self.sample_state(self.np_random)
         except Exception:
@@ -387,6 +429,37 @@ class MechEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _generate_constructor(cls) -> None:
+    """``cls.__init__`` from ``cls.arguments``: each checked and set as an attribute, then
+    :meth:`MechEnv.setup`; its signature (for ``help``) and the docstring's ``{arguments}`` table."""
+    declared = cls.arguments
+    names = [a.name for a in declared]
+
+    def __init__(self, *args, render_mode: str | None = None, **kwargs):
+        if len(args) > len(declared):
+            raise TypeError(f"{cls.__name__}() takes at most {len(declared)} positional arguments, got {len(args)}")
+        for name, value in zip(names, args):
+            if name in kwargs:
+                raise TypeError(f"{cls.__name__}() got multiple values for argument {name!r}")
+            kwargs[name] = value
+        unknown = sorted(set(kwargs) - set(names))
+        if unknown:
+            raise TypeError(f"{cls.__name__}() got unexpected keyword arguments {unknown}; its arguments: {names + ['render_mode']}")
+        for argument in declared:
+            setattr(self, argument.name, argument.check(argument.name, kwargs.get(argument.name, argument.default)))
+        self.setup(render_mode)
+
+    parameters = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    parameters += [inspect.Parameter(a.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=a.default) for a in declared]
+    parameters.append(inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="str | None"))
+    __init__.__signature__ = inspect.Signature(parameters)
+    __init__.__qualname__ = f"{cls.__qualname__}.__init__"
+    __init__.__doc__ = f"The arguments of {cls.__name__} (the Arguments table of its docstring)."
+    cls.__init__ = __init__
+    if cls.__doc__ and "{arguments}" in cls.__doc__:
+        cls.__doc__ = cls.__doc__.replace("{arguments}", task_layer.arguments_table(declared).replace("\n", "\n    "))
 
 
 # MechEnv.hooks_as_in, once per (class, task class, helpers): the names to check on the instance, or

@@ -22,6 +22,7 @@ import numpy as np
 
 from mech_envs import fast as fast_path
 from mech_envs import validation
+from mech_envs.formula import formula
 from mech_envs.systems.base import System
 
 
@@ -32,6 +33,17 @@ def rates(q, q_dot, x_wedge, v_wedge, accel, g_sin, cos):
     same function serves numpy arrays and the compiled kernel.
     """
     return q_dot, g_sin - accel * cos, v_wedge, accel
+
+
+@formula
+def energies(q, q_dot, v_wedge, mass, gravity, height, sin, cos):
+    """``(energy, wedge_frame_energy)`` (J) of one state or arrays of them: the ball's energy in the
+    floor frame, ``½ m (q'² + 2 q' v_w cos α + v_w²) + m g (H - q sin α)`` — not conserved even at
+    constant wedge velocity, the normal force of a moving incline does work — and in the wedge's
+    frame, ``½ m q'² + m g (H - q sin α)``, conserved while the wedge moves at constant velocity."""
+    potential = mass * gravity * (height - q * sin)
+    kinetic = 0.5 * mass * (q_dot * q_dot + 2.0 * q_dot * v_wedge * cos + v_wedge * v_wedge)
+    return kinetic + potential, 0.5 * mass * (q_dot * q_dot) + potential
 
 
 class SlidingWedge(System):
@@ -53,11 +65,12 @@ class SlidingWedge(System):
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
         self.mass = validation.positive("mass", mass)
         self.height = self.incline_length * np.sin(self.angle)  # H: the top corner above the floor
-        self._g_sin, self._cos = self.gravity * np.sin(self.angle), np.cos(self.angle)
+        self.sin, self.cos = float(np.sin(self.angle)), float(np.cos(self.angle))
+        self.g_sin = self.gravity * self.sin
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``(q', q'', x_w', x_w'')`` (..., 4) for wedge accelerations (..., 1) in m/s² (:func:`rates`)."""
-        parts = rates(state[..., 0], state[..., 1], state[..., 2], state[..., 3], control[..., 0], self._g_sin, self._cos)
+        parts = rates(state[..., 0], state[..., 1], state[..., 2], state[..., 3], control[..., 0], self.g_sin, self.cos)
         return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
     def fast_integrator(self):
@@ -68,7 +81,7 @@ class SlidingWedge(System):
         from mech_envs.systems import lagrangian_family_fast  # here: that module imports this one's rates
 
         rows, controls, lead = fast_path.as_rows(state, control, 1)
-        out = lagrangian_family_fast.integrate_wedge(rows, controls, self._g_sin, self._cos, float(dt), int(substeps))
+        out = lagrangian_family_fast.integrate_wedge(rows, controls, self.g_sin, self.cos, float(dt), int(substeps))
         return out.reshape(lead + (4,))
 
     def ball_position(self, state: np.ndarray) -> np.ndarray:
@@ -77,19 +90,14 @@ class SlidingWedge(System):
         return np.stack([state[..., 2] + q * np.cos(self.angle), self.height - q * np.sin(self.angle)], axis=-1)
 
     def energy(self, state: np.ndarray) -> np.ndarray:
-        """The ball's energy in the floor frame, ``½ m (q'² + 2 q' v_w cos α + v_w²) + m g (H - q sin α)`` (J).
-
-        Not conserved even at constant wedge velocity: the normal force of a moving incline does work.
-        """
-        q, qd, v = state[..., 0], state[..., 1], state[..., 3]
-        kinetic = 0.5 * self.mass * (qd**2 + 2.0 * qd * v * np.cos(self.angle) + v**2)
-        return kinetic + self.mass * self.gravity * (self.height - q * np.sin(self.angle))
+        """The ball's energy in the floor frame (J): :func:`energies`."""
+        return self.invariants(state)["energy"]
 
     def wedge_frame_energy(self, state: np.ndarray) -> np.ndarray:
-        """``½ m q'² + m g (H - q sin α)`` (J): conserved while the wedge moves at constant velocity."""
-        q, qd = state[..., 0], state[..., 1]
-        return 0.5 * self.mass * qd**2 + self.mass * self.gravity * (self.height - q * np.sin(self.angle))
+        """The ball's energy in the wedge's frame (J), conserved at a = 0: :func:`energies`."""
+        return self.invariants(state)["wedge_frame_energy"]
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """``energy`` (floor frame, a diagnostic) and ``wedge_frame_energy`` (conserved at a = 0)."""
-        return {"energy": self.energy(state), "wedge_frame_energy": self.wedge_frame_energy(state)}
+        energy, wedge_frame = energies(state[..., 0], state[..., 1], state[..., 3], self.mass, self.gravity, self.height, self.sin, self.cos)
+        return {"energy": energy, "wedge_frame_energy": wedge_frame}

@@ -1,0 +1,460 @@
+"""A task written once: its declarations, its formulas, and the two drivers that run them.
+
+A task (a :class:`~mech_envs.envs.base.MechEnv` subclass) declares
+
+* its **arguments** (:class:`Argument`: name, default, meaning, check) — the constructor, its
+  validation and the docstring's Arguments table are generated from them;
+* its **records** (:func:`fields`): the state components (the system's labels), the parameter
+  record ``P`` the formulas read (every name an attribute of the env, packed at each reset), the
+  episode memory ``M``, the invariants ``V``, the reward terms ``T``, the info entries ``I``, the
+  observation ``O``, and optionally the random draws ``D`` an initial state is built from — all
+  in one :class:`TaskLayout`;
+* its **formulas**, static methods of plain arithmetic on records (:mod:`mech_envs.formula`):
+
+  =====================================  ========================================================
+  ``control(x, a, p, u)``                 physical control ``u`` from the clipped action ``a``
+  ``advance(x, u, p)``                    the substeps: the system's compiled RK4 on columns (n, B)
+  ``numerically_bad(x, p) -> bool``       a state the integrator cannot be trusted on (default:
+                                          not finite)
+  ``remember(x0, x, a, m, p)``            the memory after a step from ``x0`` to ``x`` (default:
+                                          unchanged)
+  ``reward(x0, x, a, m, p, terms)``       the reward terms; the reward is their sum, in order
+  ``terminal(x, m, p) -> bool``           failure or completion
+  ``invariants(x, p, v)``                 the system's invariants (their drift is the driver's)
+  ``info(x, m, terminated, p, i)``        the task's info entries
+  ``observe(x, m, p, o)``                 the observation, before clipping to its space
+  ``begin(x, m, p)``                      the memory at a start, beyond the episode parameters
+  ``initial_state(d, p, x)``              a state from the draws of :meth:`MechEnv.draw`
+  =====================================  ========================================================
+
+Two drivers run the formulas under one contract (:mod:`mech_envs.envs.compiled`: ``step``,
+``begin``, ``build`` over packed arrays):
+
+* :func:`reference_step`, numpy: every formula once on columns ``(k, B)``, the system's numpy
+  ``integrate`` for the substeps.  It needs no numba and is the reference the compiled one is held
+  to (tests/test_task.py, whole episodes of every id, every info value to 1e-12).
+* :func:`compiled_step`, numba: one generic per-row loop that inlines the very same formulas and
+  calls the system's RK4 kernel (``advance``) on the whole batch, compiled once per task class and
+  cached on disk.  A subclass that overrides a formula gets its own kernel; where the override
+  does not compile, the reference driver runs it (with a warning).
+
+Why this shape (measured on SlidingWedge, docs/architecture.md): the per-row scalar loop is
+what numba compiles best (LLVM keeps a row in registers), numpy columns are the fastest plain
+Python form (a per-row loop in plain Python costs ~4 µs a row), and the same source serves both.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import hashlib
+import inspect
+import sys
+import types
+import warnings
+from typing import Any, Callable
+
+import numpy as np
+
+from mech_envs import fast as fast_path
+from mech_envs import formula as formula_module
+from mech_envs.envs.compiled import CompiledStep, Layout
+from mech_envs.formula import all_finite, formula
+
+
+# ----- declarations ------------------------------------------------------------------------------
+def fields(*entries, name: str = "Fields"):
+    """Named slots of a record: ``fields("q", "q_dot")`` has ``.q == 0``, ``.q_dot == 1``; an entry
+    ``(name, width)`` takes ``width`` slots from its index on.  A namedtuple instance, so a compiled
+    formula reads its indices as constants; ``._widths`` and ``._size`` tell the rest."""
+    names, widths = [], []
+    for entry in entries:
+        entry_name, width = (entry, 1) if isinstance(entry, str) else entry
+        names.append(entry_name)
+        widths.append(int(width))
+    offsets = np.concatenate([[0], np.cumsum(widths)]).astype(int).tolist()
+    cls = collections.namedtuple(name, names)
+    cls = type(name, (cls,), {"__slots__": (), "_widths": dict(zip(names, widths)), "_size": offsets[-1]})
+    return cls(*offsets[:-1])
+
+
+def state_fields(system_class) -> Any:
+    """:func:`fields` of a system's state labels."""
+    return fields(*system_class.state_labels, name="State")
+
+
+@dataclasses.dataclass(frozen=True)
+class Argument:
+    """A constructor argument of a task: its default, what it means (with units), and ``check(name,
+    value) -> value`` (a :mod:`mech_envs.validation` function), which the constructor applies."""
+
+    name: str
+    default: Any
+    meaning: str
+    check: Callable[[str, Any], Any]
+    shown: str | None = None  # the default as the Arguments table shows it, where repr is unclear
+
+    def table_row(self) -> str:
+        default = self.shown if self.shown is not None else repr(self.default)
+        return f"| {self.name} | {default} | {self.meaning} |"
+
+
+def arguments_table(arguments) -> str:
+    """The docstring's Arguments table, generated from the declarations (plus ``render_mode``)."""
+    rows = ["| Argument | Default | Meaning |", "|----------|---------|---------|"]
+    rows += [a.table_row() for a in arguments]
+    rows.append('| render_mode | None | ``"rgb_array"`` or ``"human"`` |')
+    return "\n".join(rows)
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskLayout:
+    """The records of a task (:func:`fields` each).  ``booleans`` and ``integers`` name the info
+    entries reported as bool or int (the rest are floats)."""
+
+    state: Any
+    record: Any
+    memory: Any
+    invariants: Any
+    terms: Any
+    info: Any
+    observation: Any
+    draws: Any = None
+    booleans: tuple[str, ...] = ()
+    integers: tuple[str, ...] = ()
+
+    def output_layout(self) -> Layout:
+        """The :class:`~mech_envs.envs.compiled.Layout` of the drivers' output rows."""
+        kinds = {name: bool for name in self.booleans} | {name: int for name in self.integers}
+        info = [(name, self.invariants._widths[name], float) for name in self.invariants._fields]
+        info += [(name + "_drift", 1, float) for name in self.invariants._fields]
+        info += [(name, self.info._widths[name], kinds.get(name, float)) for name in self.info._fields]
+        return Layout(memory=self.memory._fields, start=tuple(self.invariants._widths.items()), terms=self.terms._fields,
+                      info=info, observation_dim=self.observation._size)
+
+
+FORMULAS = ("control", "advance", "numerically_bad", "remember", "reward", "terminal", "invariants", "info", "observe",
+            "begin", "initial_state")
+
+
+class Formulas:
+    """The default formulas (a task's static methods override them)."""
+
+    @staticmethod
+    @formula
+    def numerically_bad(x, p):
+        return np.logical_not(all_finite(x))
+
+    @staticmethod
+    @formula
+    def remember(x0, x, a, m, p):
+        pass
+
+    @staticmethod
+    @formula
+    def terminal(x, m, p):
+        return False
+
+    @staticmethod
+    @formula
+    def begin(x, m, p):
+        pass
+
+
+# ----- the parameter record ----------------------------------------------------------------------
+def pack_record(env) -> np.ndarray:
+    """The env's parameter record: each name of ``layout.record`` read from the env's attribute of
+    that name, then the observation space's bounds (the drivers clip to them)."""
+    space = env.observation_space
+    values = [getattr(env, name) for name in env.layout.record._fields]
+    return np.array(values + space.low.tolist() + space.high.tolist(), dtype=np.float64)
+
+
+# ----- the reference driver (numpy) --------------------------------------------------------------
+def reference_step(env, integrate=None) -> CompiledStep:
+    """The numpy driver of ``env``'s formulas; ``integrate(states, controls)`` (B, n), (B, c) -> (B, n)
+    does the substeps (default: the system's ``integrate``)."""
+    f = _formulas(type(env))
+    layout = env.layout
+    rows = _Rows(layout)
+    system, dt, substeps = env.system, env.dt, env.substeps
+    if integrate is None:
+        def integrate(states, controls):
+            return system.integrate(states, controls, dt, substeps)
+    control_dim = system.control_dim
+
+    def report(x, m, start, terminated, p, out):
+        v = out[rows.invariants]
+        f.invariants(x, p, v)
+        for k, (name, width) in enumerate(layout.invariants._widths.items()):
+            i = getattr(layout.invariants, name)
+            now, then = v[i:i + width], start[i:i + width]
+            if width == 1:
+                change, size = np.abs(now[0] - then[0]), np.abs(then[0])
+            else:
+                change, size = _norm(now - then), _norm(then)
+            out[rows.drifts + k] = change / np.maximum(size, 1e-12)
+        f.info(x, m, terminated, p, out[rows.info])
+        o = out[rows.observation]
+        f.observe(x, m, p, o)
+        d = layout.observation._size
+        np.clip(o, p[rows.bounds:rows.bounds + d, None], p[rows.bounds + d:rows.bounds + 2 * d, None], out=o)
+
+    def step(states, memory, start, actions, p, out):
+        finite = np.isfinite(actions).all(axis=1)
+        if not finite.all():
+            return int((~finite).sum())
+        a = np.clip(actions, -1.0, 1.0).T
+        x0 = np.array(states.T)
+        u = np.empty((control_dim, states.shape[0]))
+        f.control(x0, a, p, u)
+        x = np.array(integrate(states, np.ascontiguousarray(u.T)).T)
+        bad = np.broadcast_to(f.numerically_bad(x, p), (states.shape[0],))
+        x = np.where(bad, x0, x)
+        m0 = memory.T
+        m = m0.copy()
+        f.remember(x0, x, a, m, p)
+        m = np.where(bad, m0, m)
+        terms = out[rows.terms]
+        f.reward(x0, x, a, m, p, terms)
+        total = terms[0] if terms.shape[0] else np.zeros(states.shape[0])
+        for j in range(1, terms.shape[0]):
+            total = total + terms[j]
+        out[0] = np.where(bad, 0.0, total)
+        terminated = np.logical_or(bad, f.terminal(x, m, p))
+        out[1], out[2] = terminated, bad
+        report(x, m, start.T, terminated, p, out)
+        states[:] = x.T
+        memory[:] = m.T
+        return 0
+
+    def begin(states, memory, start, p, out):
+        x, m = np.array(states.T), np.array(memory.T)
+        f.begin(x, m, p)
+        memory[:] = m.T
+        s = np.empty((layout.invariants._size, states.shape[0]))
+        f.invariants(x, p, s)
+        start[:] = s.T
+        out[:rows.invariants.start] = 0.0
+        report(x, m, s, np.zeros(states.shape[0], dtype=bool), p, out)
+
+    def build(draws, p):
+        x = np.empty((layout.state._size, draws.shape[0]))
+        f.initial_state(draws.T, p, x)
+        return np.ascontiguousarray(x.T)
+
+    return CompiledStep(step, begin, pack_record(env), f.output_layout, build if f.initial_state is not None else None)
+
+
+# ----- the compiled driver (numba) ---------------------------------------------------------------
+def compiled_step(env) -> CompiledStep | None:
+    """The numba driver of ``env``'s formulas (None without numba, or where a formula does not
+    compile: the caller then runs :func:`reference_step`)."""
+    if fast_path.numba is None:
+        return None
+    f = _formulas(type(env))
+    if f.kernels is None:  # once per task class
+        f.kernels = _compile(f, env)
+    if not f.kernels:
+        return None
+    step, begin, build = f.kernels
+    return CompiledStep(step, begin, pack_record(env), f.output_layout, build)
+
+
+def _compile(f, env):
+    """The kernels of one task class, tried once on a row of its own start (so that a formula that
+    does not compile is found here, not in the middle of an episode)."""
+    layout = env.layout
+    kernels = _kernels(f, layout, env.system.control_dim, _stamp(f))
+    try:
+        record = pack_record(env)
+        out = np.zeros((layout.output_layout().width, 1))
+        states = np.zeros((1, layout.state._size))
+        if kernels[2] is not None:
+            kernels[2](np.zeros((1, layout.draws._size)), record)
+        memory = np.zeros((1, layout.memory._size))
+        start = np.zeros((1, layout.invariants._size))
+        with np.errstate(all="ignore"):
+            kernels[1](states, memory, start, record, out)
+            kernels[0](states, memory, start, np.zeros((1, env.action_dim)), record, out)
+    except fast_path.numba.core.errors.NumbaError as error:
+        warnings.warn(f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}); it runs on the numpy "
+                      f"reference driver", RuntimeWarning, stacklevel=4)
+        return ()
+    return kernels
+
+
+def _kernels(f, layout, control_dim, cache_key):
+    """The generic per-row driver with ``f``'s formulas inlined (closures: numba keys the disk cache
+    on their cells, ``cache_key`` among them, see :func:`mech_envs.fast.stamp`)."""
+    rows = _Rows(layout)
+    terms, invariants, drifts, info, observation = rows.terms, rows.invariants, rows.drifts, rows.info, rows.observation
+    bounds, width = rows.bounds, layout.observation._size
+    inv_index = np.array([getattr(layout.invariants, n) for n in layout.invariants._fields], dtype=np.int64)
+    inv_width = np.array([layout.invariants._widths[n] for n in layout.invariants._fields], dtype=np.int64)
+    control, advance, numerically_bad, remember, reward = f.control, f.advance, f.numerically_bad, f.remember, f.reward
+    terminal, task_invariants, task_info, observe, task_begin = f.terminal, f.invariants, f.info, f.observe, f.begin
+    initial_state = f.initial_state
+    state_dim, first_term, last_term = layout.state._size, terms.start, terms.stop
+    nan = np.nan
+
+    @fast_path.inline
+    def report(x, m, start, terminated, p, out):
+        v = out[invariants]
+        task_invariants(x, p, v)
+        for k in range(inv_index.shape[0]):
+            i, w = inv_index[k], inv_width[k]
+            if w == 1:
+                change, size = abs(v[i] - start[i]), abs(start[i])
+            else:
+                change = size = 0.0
+                for j in range(i, i + w):
+                    change += (v[j] - start[j]) * (v[j] - start[j])
+                    size += start[j] * start[j]
+                change, size = np.sqrt(change), np.sqrt(size)
+            out[drifts + k] = change / max(size, 1e-12)
+        task_info(x, m, terminated, p, out[info])
+        o = out[observation]
+        observe(x, m, p, o)
+        for j in range(width):
+            o[j] = min(max(o[j], p[bounds + j]), p[bounds + width + j])
+
+    def step(states, memory, start, actions, p, out):
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key)
+        count = states.shape[0]
+        bad_actions = 0
+        for r in range(count):
+            for j in range(actions.shape[1]):
+                if not np.isfinite(actions[r, j]):
+                    bad_actions += 1
+                    break
+        if bad_actions:
+            return bad_actions
+        a = np.empty((actions.shape[1], count))
+        x = np.empty((state_dim, count))  # columns for the RK4 kernel; ``states`` keeps the step's start
+        u = np.empty((control_dim, count))
+        for r in range(count):
+            for j in range(actions.shape[1]):
+                a[j, r] = min(max(actions[r, j], -1.0), 1.0)
+            for j in range(state_dim):
+                x[j, r] = states[r, j]
+            control(states[r], a[:, r], p, u[:, r])
+        advance(x, u, p)
+        for r in range(count):
+            xr, mr, ar, x0r = x[:, r], memory[r], a[:, r], states[r]
+            bad = numerically_bad(xr, p)
+            if bad:
+                xr[:] = x0r
+            else:
+                remember(x0r, xr, ar, mr, p)
+            o = out[:, r]
+            reward(x0r, xr, ar, mr, p, o[first_term:last_term])
+            total = o[first_term] if last_term > first_term else 0.0
+            for j in range(first_term + 1, last_term):
+                total = total + o[j]
+            terminated = bad or terminal(xr, mr, p)
+            o[0], o[1], o[2] = 0.0 if bad else total, terminated, bad
+            report(xr, mr, start[r], terminated, p, o)
+            for j in range(state_dim):
+                states[r, j] = xr[j]
+        return 0
+
+    def begin(states, memory, start, p, out):
+        cache_key  # noqa: B018
+        for r in range(states.shape[0]):
+            xr, mr, o = states[r], memory[r], out[:, r]
+            task_begin(xr, mr, p)
+            task_invariants(xr, p, start[r])
+            for j in range(invariants.start):
+                o[j] = 0.0
+            report(xr, mr, start[r], False, p, o)
+
+    def build(draws, p):
+        cache_key  # noqa: B018
+        states = np.full((draws.shape[0], state_dim), nan)
+        for r in range(draws.shape[0]):
+            initial_state(draws[r], p, states[r])
+        return states
+
+    njit = fast_path.njit
+    return njit(step), njit(begin), (njit(build) if initial_state is not None else None)
+
+
+class _Rows:
+    """Where a driver's output rows lie (:class:`~mech_envs.envs.compiled.Layout`'s order) and where
+    the observation bounds start in the parameter record."""
+
+    def __init__(self, layout: TaskLayout):
+        first = 3 + layout.terms._size
+        self.terms = slice(3, first)
+        self.invariants = slice(first, first + layout.invariants._size)
+        self.drifts = self.invariants.stop  # + the invariant's position (one drift each, whatever its width)
+        info_start = self.drifts + len(layout.invariants._fields)
+        self.info = slice(info_start, info_start + layout.info._size)
+        self.observation = slice(self.info.stop, self.info.stop + layout.observation._size)
+        self.bounds = layout.record._size
+
+
+class _Formulas:
+    """A task class's formulas, resolved once (the class's static methods, or the defaults)."""
+
+    def __init__(self, cls):
+        functions = []
+        for name in FORMULAS:
+            function = getattr(cls, name, None)
+            if function is None or function.__qualname__.startswith("MechEnv."):  # not a formula: the default
+                function = getattr(Formulas, name, None)
+            if name == "initial_state" and function is None:
+                functions.append(None)
+                continue
+            if not isinstance(function, types.FunctionType):
+                raise TypeError(f"{cls.__name__}.{name} must be a static method (a formula), got {function!r}")
+            functions.append(function)
+            setattr(self, name, function)
+        self.initial_state = functions[-1]
+        self.functions = tuple(functions)
+        self.output_layout = cls.layout.output_layout()
+        self.kernels = None  # the compiled driver's (step, begin, build), () where they do not compile
+
+
+def _formulas(cls) -> _Formulas:
+    found = cls.__dict__.get("_resolved_formulas")
+    if found is None:
+        found = _Formulas(cls)
+        cls._resolved_formulas = found  # per class: a subclass resolves its own
+    return found
+
+
+def _norm(v):
+    total = v[0] * v[0]
+    for j in range(1, v.shape[0]):
+        total = total + v[j] * v[j]
+    return np.sqrt(total)
+
+
+def _stamp(f) -> int:
+    """A hash of the source of every module the kernels compile in: the formulas' modules, the
+    modules of the functions and kernels they call (transitively), this driver and the shims."""
+    modules, seen, todo = {sys.modules[__name__], formula_module}, set(), [fn for fn in f.functions if fn is not None]
+    while todo:
+        function = todo.pop()
+        function = getattr(function, "py_func", function)
+        if id(function) in seen or not isinstance(function, types.FunctionType):
+            continue
+        seen.add(id(function))
+        module = sys.modules.get(function.__module__)
+        if module is not None:
+            modules.add(module)
+        for name in function.__code__.co_names:
+            value = function.__globals__.get(name)
+            if isinstance(value, types.ModuleType) and value.__name__.startswith("mech_envs"):
+                modules.add(value)
+            elif value is not None:
+                todo.append(value)
+    sources = []
+    for module in sorted(modules, key=lambda m: m.__name__):
+        try:
+            sources.append(inspect.getsource(module))
+        except (OSError, TypeError):
+            sources.append(module.__name__)
+    return int.from_bytes(hashlib.sha256("\n".join(sources).encode()).digest()[:7], "little")
