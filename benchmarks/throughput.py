@@ -155,7 +155,7 @@ def physics_rates(env_id: str, num_envs: int = 4096, seconds: float = 0.3) -> tu
     envs = gym.make_vec(env_id, num_envs=num_envs)
     envs.reset(seed=0)
     task, states = envs.task, envs.states
-    controls = task.control(np.zeros((num_envs, task.action_dim)), states)
+    controls = task.physical_control(np.zeros((num_envs, task.action_dim)), states)
     out = []
     for integrate in (task.system.integrate, task.system.integrate_reference):
         integrate(states, controls, task.dt, task.substeps)
@@ -200,7 +200,7 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     env.reset(seed=0)
     task = env.unwrapped
     state, action = task.state, np.zeros(task.action_dim)
-    control = task.control(action, state)
+    control = task.physical_control(action, state)
     compiled = task._compiled
     hooks = gym.make(env_id).unwrapped
     hooks.compiled_step = lambda: None  # this instance runs the hooks

@@ -11,9 +11,14 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import rotations
-from mech_envs.envs.gravitation import KeplerTransferEnv, ThreeBodyStationKeepingEnv, ThreeBodyTransferEnv
-from mech_envs.envs.lagrangian_family import SlidingWedgeEnv, SphericalPendulumEnv
-from mech_envs.envs.rigid_body import HeavyTopEnv, IntermediateAxisEnv, NutationDampingEnv
+from mech_envs.envs.gravitation import KeplerTransferEnv
+from mech_envs.envs.gravitation import ThreeBodyStationKeepingEnv
+from mech_envs.envs.gravitation import ThreeBodyTransferEnv
+from mech_envs.envs.lagrangian_family import SphericalPendulumEnv
+from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
+from mech_envs.envs.rigid_body import HeavyTopEnv
+from mech_envs.envs.rigid_body import IntermediateAxisEnv
+from mech_envs.envs.rigid_body import NutationDampingEnv
 from mech_envs.systems.gravitation import collinear_linearisation, eccentricity_vector, periapsis_distance
 
 

@@ -59,6 +59,18 @@ def norm3(x, y, z):
     return np.sqrt((x * x + y * y) + z * z)
 
 
+def put3(record, index, x, y, z):
+    """Write a 3-vector into the three slots of a record from ``index`` on (a vector entry of width 3)."""
+    record[index] = x
+    record[index + 1] = y
+    record[index + 2] = z
+
+
+def get3(record, index):
+    """The three components of a width-3 entry of a record, from ``index`` on."""
+    return record[index], record[index + 1], record[index + 2]
+
+
 if numba is not None:
     @numba.extending.overload(where, inline="always")
     def _where(condition, if_true, if_false):
@@ -77,5 +89,5 @@ if numba is not None:
 
         return loop
 
-    formula(clip)
-    formula(norm3)
+    for _function in (clip, norm3, put3, get3):
+        formula(_function)

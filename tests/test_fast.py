@@ -51,7 +51,7 @@ def test_every_fast_system_matches_reference_on_its_task(env_id):
     a = b = states
     for _ in range(20):
         actions = rng.uniform(-1, 1, (8, env.action_dim))
-        controls = env.control(actions, a)
+        controls = env.physical_control(actions, a)
         a = system.integrate(a, controls, env.dt, env.substeps)
         b = system.integrate_reference(b, controls, env.dt, env.substeps)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale)

@@ -106,6 +106,13 @@ class MechEnv(gym.Env):
         no ``initial_state`` formula, else its draws record ``layout.draws``)."""
         raise NotImplementedError
 
+    def physical_control(self, action: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """The physical control (..., c) the task applies for clipped action(s) (..., m) at state(s)
+        (..., n): its ``control`` formula on numpy columns (e.g. for a thrust's impulse)."""
+        if self.layout is None:
+            return self.control(action, state)
+        return task_layer.physical_control(self, action, state)
+
     def episode_step(self) -> CompiledStep | None:
         """The step of the next episode(s): the compiled driver of a task written once (its numpy
         reference driver without numba, with ``MECH_ENVS_FAST=0``, or where its formulas do not

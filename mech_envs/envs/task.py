@@ -170,6 +170,17 @@ def pack_record(env) -> np.ndarray:
     return np.array(values + space.low.tolist() + space.high.tolist(), dtype=np.float64)
 
 
+def physical_control(env, action, state) -> np.ndarray:
+    """``env``'s control formula on numpy columns: clipped action(s) (..., m) at state(s) (..., n)."""
+    action, state = np.asarray(action, dtype=np.float64), np.asarray(state, dtype=np.float64)
+    lead = np.broadcast_shapes(action.shape[:-1], state.shape[:-1])
+    a = np.broadcast_to(action, lead + action.shape[-1:]).reshape(-1, action.shape[-1]).T
+    x = np.broadcast_to(state, lead + state.shape[-1:]).reshape(-1, state.shape[-1]).T
+    u = np.empty((env.system.control_dim, x.shape[1]))
+    _formulas(type(env)).control(x, a, pack_record(env), u)
+    return u.T.reshape(lead + (env.system.control_dim,))
+
+
 # ----- the reference driver (numpy) --------------------------------------------------------------
 def reference_step(env, integrate=None) -> CompiledStep:
     """The numpy driver of ``env``'s formulas; ``integrate(states, controls)`` (B, n), (B, c) -> (B, n)
