@@ -14,7 +14,7 @@ from mech_envs import rotations
 from mech_envs.envs.gravitation import KeplerTransferEnv
 from mech_envs.envs.gravitation import ThreeBodyStationKeepingEnv
 from mech_envs.envs.gravitation import ThreeBodyTransferEnv
-from mech_envs.envs.lagrangian_family import SphericalPendulumEnv
+from mech_envs.envs.spherical_pendulum import SphericalPendulumEnv
 from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
 from mech_envs.envs.rigid_body import HeavyTopEnv
 from mech_envs.envs.rigid_body import IntermediateAxisEnv

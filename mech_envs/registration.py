@@ -12,7 +12,7 @@ _ENVS: dict[str, tuple[str, int]] = {
     "mech_envs/NutationDamping-v0": ("mech_envs.envs.rigid_body:NutationDampingEnv", 300),
     "mech_envs/HeavyTop-v0": ("mech_envs.envs.rigid_body:HeavyTopEnv", 400),
     "mech_envs/SlidingWedge-v0": ("mech_envs.envs.sliding_wedge:SlidingWedgeEnv", 200),
-    "mech_envs/SphericalPendulum-v0": ("mech_envs.envs.lagrangian_family:SphericalPendulumEnv", 300),
+    "mech_envs/SphericalPendulum-v0": ("mech_envs.envs.spherical_pendulum:SphericalPendulumEnv", 300),
     "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.gravitation:KeplerTransferEnv", 500),
     "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.gravitation:ThreeBodyStationKeepingEnv", 400),
     "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.gravitation:ThreeBodyTransferEnv", 4000),

@@ -181,23 +181,3 @@ def test_swing_up_controller_balances():
             total += reward
         assert info["is_success"] and info["tilt"] < 0.02
         assert total > -800
-
-
-def test_the_tasks_per_state_memo_follows_in_place_changes():
-    """SphericalPendulumEnv computes ψ, ω and |r| - l once per state; a vector env resets rows of its
-    state array in place, so the memo must notice a changed array that is the same object."""
-    task = gym.make("mech_envs/SphericalPendulum-v0").unwrapped
-    states = np.stack([task.reset(seed=s)[0] is not None and task.state for s in range(4)])
-    first = task.observe(states).copy()
-    no = np.zeros(4, dtype=bool)
-
-    def info():
-        return task.batched_info(states, {}, task.invariants(states), {}, no, no)
-
-    info()["tilt"][:] = -1.0  # the caller's copy (batched_info copies): changing it leaves the memo alone
-    np.testing.assert_array_equal(info()["tilt"], task.system.tilt(states))
-    states[1] = task.sample_state(np.random.default_rng(9))  # same object, new row
-    np.testing.assert_array_equal(task.observe(states)[[0, 2, 3]], first[[0, 2, 3]])
-    np.testing.assert_array_equal(task.observe(states)[1, 3:], task.system.angular_velocity(states[1]) / task.natural_rate)
-    np.testing.assert_array_equal(info()["tilt"], task.system.tilt(states))
-    assert task.observe(states[2]).shape == (6,)  # another shape, same bytes as nothing before

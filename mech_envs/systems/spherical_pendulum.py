@@ -35,7 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import fast as fast_path
-from mech_envs import arrays, validation
+from mech_envs import validation
+from mech_envs.formula import formula
 from mech_envs.systems.base import System
 
 
@@ -60,6 +61,32 @@ def onto_sphere(x, y, z, vx, vy, vz, length):
     nx, ny, nz = x / norm, y / norm, z / norm
     vn = (vx * nx + vy * ny) + vz * nz
     return length * nx, length * ny, length * nz, vx - vn * nx, vy - vn * ny, vz - vn * nz
+
+
+@formula
+def angular_velocity(x, y, z, vx, vy, vz):
+    """``ω = r × v / |r|²`` (rad/s), perpendicular to the rod."""
+    r2 = (x * x + y * y) + z * z
+    return (y * vz - z * vy) / r2, (z * vx - x * vz) / r2, (x * vy - y * vx) / r2
+
+
+@formula
+def tilt(x, y, z):
+    """ψ, the rod's angle from the upward vertical (rad, 0 upright, π hanging)."""
+    return np.arctan2(np.hypot(x, y), z)
+
+
+@formula
+def constraint_error(x, y, z, length):
+    """``|r| - l`` (m)."""
+    return np.sqrt((x * x + y * y) + z * z) - length
+
+
+@formula
+def energies(x, y, z, vx, vy, vz, mass, gravity, length):
+    """``(energy, L_z)``: ``½ m |v|² + m g (l + z)`` (J, zero hanging at rest, as the notes'
+    ``V = m g l (1 + cos θ)``) and ``L_z = m (x v_y - y v_x)`` (N·m·s); both conserved at zero torque."""
+    return 0.5 * mass * ((vx * vx + vy * vy) + vz * vz) + mass * gravity * (length + z), mass * (x * vy - y * vx)
 
 
 class SphericalPendulum(System):
@@ -101,37 +128,35 @@ class SphericalPendulum(System):
                                                         float(dt), int(substeps))
         return out.reshape(lead + (6,))
 
-    # ----- geometry and invariants --------------------------------------------------------
+    # ----- geometry and invariants (the component formulas above, on arrays) -------------------
     def angular_velocity(self, state: np.ndarray) -> np.ndarray:
-        """``ω = r × v / |r|²`` (rad/s), perpendicular to the rod."""
-        r, v = state[..., :3], state[..., 3:]
-        return arrays.cross(r, v) / arrays.dot(r, r)[..., None]
+        """``ω = r × v / |r|²`` (rad/s), perpendicular to the rod (:func:`angular_velocity`)."""
+        return np.stack(angular_velocity(*(state[..., i] for i in range(6))), axis=-1)
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """``L = m r × v`` about the pivot (N·m·s)."""
-        return self.mass * arrays.cross(state[..., :3], state[..., 3:])
+        return self.mass * np.cross(state[..., :3], state[..., 3:])
 
     def angular_momentum_z(self, state: np.ndarray) -> np.ndarray:
         """``L_z = m (x v_y - y v_x)`` (N·m·s), the third component of :meth:`angular_momentum` alone."""
-        return self.mass * (state[..., 0] * state[..., 4] - state[..., 1] * state[..., 3])
+        return self.invariants(state)["angular_momentum_z"]
 
     def tilt(self, state: np.ndarray) -> np.ndarray:
-        """ψ, the rod's angle from the upward vertical (rad, 0 upright, π hanging)."""
-        r = state[..., :3]
-        return np.arctan2(np.hypot(r[..., 0], r[..., 1]), r[..., 2])
+        """ψ, the rod's angle from the upward vertical (rad, 0 upright, π hanging): :func:`tilt`."""
+        return tilt(state[..., 0], state[..., 1], state[..., 2])
 
     def energy(self, state: np.ndarray) -> np.ndarray:
-        """``½ m |v|² + m g (l + z)`` (J), zero hanging at rest, as the notes' ``V = m g l (1 + cos θ)``."""
-        v = state[..., 3:]
-        return 0.5 * self.mass * arrays.dot(v, v) + self.mass * self.gravity * (self.length + state[..., 2])
+        """``½ m |v|² + m g (l + z)`` (J): :func:`energies`."""
+        return self.invariants(state)["energy"]
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero torque: energy and ``L_z`` (φ is cyclic; ``p_φ = L_z``)."""
-        return {"energy": self.energy(state), "angular_momentum_z": self.angular_momentum_z(state)}
+        energy, lz = energies(*(state[..., i] for i in range(6)), self.mass, self.gravity, self.length)
+        return {"energy": energy, "angular_momentum_z": lz}
 
     def constraint_error(self, state: np.ndarray) -> np.ndarray:
-        """``|r| - l`` (m)."""
-        return arrays.norm(state[..., :3]) - self.length
+        """``|r| - l`` (m): :func:`constraint_error`."""
+        return constraint_error(state[..., 0], state[..., 1], state[..., 2], self.length)
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
