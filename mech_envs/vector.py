@@ -260,10 +260,18 @@ class BatchedEpisodes:
         if fresh_rows.all():  # every row asked about has only begun (the terms, if any, are masked off)
             return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()},
                     **self.compiled.layout.batched(self._begun[:, rows])[4]}
-        # some rows stepped since their start (a partial reset): the hooks' info for those
-        info = self.compiled.layout.typed(self._hook_info(terms, terminated, numerical_error, rows))
+        # some rows stepped since their start (a partial reset): their info now, as a reset reports it
+        info = self._reported(terms, numerical_error, rows) if self.compiled.report is not None else \
+            self.compiled.layout.typed(self._hook_info(terms, terminated, numerical_error, rows))
         positions = np.flatnonzero(fresh_rows)
         return self._with_starts(info, positions, rows[positions])
+
+    def _reported(self, terms, numerical_error, rows):
+        """The info of ``rows`` from their current states, as a start reports it (the compiled ``report``)."""
+        compiled = self.compiled
+        out = np.empty((compiled.layout.width, rows.size))
+        compiled.report(self.states[rows], self._packed_memory[rows], self._packed_start[rows], compiled.parameters, out)
+        return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **compiled.layout.batched(out)[4]}
 
     def _with_starts(self, info: dict[str, np.ndarray], positions: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
         """``info`` with its entries at ``positions`` those of the starts of ``rows``."""

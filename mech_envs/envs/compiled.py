@@ -136,8 +136,8 @@ class Layout:
 class CompiledStep:
     """A task's compiled kernels with its parameters: ``step`` and ``begin`` (module docstring)."""
 
-    def __init__(self, step, begin, parameters, layout: Layout, build=None):
-        self.step, self.begin, self.layout, self.build = step, begin, layout, build
+    def __init__(self, step, begin, parameters, layout: Layout, build=None, report=None):
+        self.step, self.begin, self.layout, self.build, self.report = step, begin, layout, build, report
         self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)
 
 

@@ -249,12 +249,16 @@ def reference_step(env, integrate=None) -> CompiledStep:
         out[:rows.invariants.start] = 0.0
         report(x, m, s, np.zeros(states.shape[0], dtype=bool), p, out)
 
+    def report_rows(states, memory, start, p, out):
+        out[:rows.invariants.start] = 0.0
+        report(np.array(states.T), np.array(memory.T), np.array(start.T), np.zeros(states.shape[0], dtype=bool), p, out)
+
     def build(draws, p):
         x = np.empty((layout.state._size, draws.shape[0]))
         f.initial_state(draws.T, p, x)
         return np.ascontiguousarray(x.T)
 
-    return CompiledStep(step, begin, pack_record(env), f.output_layout, build if f.initial_state is not None else None)
+    return CompiledStep(step, begin, pack_record(env), f.output_layout, build if f.initial_state is not None else None, report_rows)
 
 
 # ----- the compiled driver (numba) ---------------------------------------------------------------
@@ -268,15 +272,15 @@ def compiled_step(env) -> CompiledStep | None:
         f.kernels = _compile(f, env)
     if not f.kernels:
         return None
-    step, begin, build = f.kernels
-    return CompiledStep(step, begin, pack_record(env), f.output_layout, build)
+    step, begin, build, report_rows = f.kernels
+    return CompiledStep(step, begin, pack_record(env), f.output_layout, build, report_rows)
 
 
 def _compile(f, env):
     """The kernels of one task class, tried once on a row of its own start (so that a formula that
     does not compile is found here, not in the middle of an episode)."""
     layout = env.layout
-    kernels = _kernels(f, layout, env.system.control_dim, _stamp(f))
+    kernels = _kernels(f, layout, env.system.control_dim, stamp_of(source_modules(f)))
     try:
         record = pack_record(env)
         out = np.zeros((layout.output_layout().width, 1))
@@ -380,6 +384,14 @@ def _kernels(f, layout, control_dim, cache_key):
                 o[j] = 0.0
             report(xr, mr, start[r], False, p, o)
 
+    def report_rows(states, memory, start, p, out):
+        cache_key  # noqa: B018
+        for r in range(states.shape[0]):
+            o = out[:, r]
+            for j in range(invariants.start):
+                o[j] = 0.0
+            report(states[r], memory[r], start[r], False, p, o)
+
     def build(draws, p):
         cache_key  # noqa: B018
         states = np.full((draws.shape[0], state_dim), nan)
@@ -388,7 +400,7 @@ def _kernels(f, layout, control_dim, cache_key):
         return states
 
     njit = fast_path.njit
-    return njit(step), njit(begin), (njit(build) if initial_state is not None else None)
+    return njit(step), njit(begin), (njit(build) if initial_state is not None else None), njit(report_rows)
 
 
 class _Rows:
@@ -412,14 +424,15 @@ class _Formulas:
     def __init__(self, cls):
         functions = []
         for name in FORMULAS:
-            function = getattr(cls, name, None)
-            if function is None or function.__qualname__.startswith("MechEnv."):  # not a formula: the default
-                function = getattr(Formulas, name, None)
-            if name == "initial_state" and function is None:
+            raw = next((klass.__dict__[name] for klass in cls.__mro__ if name in klass.__dict__), None)
+            if raw is None or getattr(raw, "__qualname__", "").startswith("MechEnv."):  # not a formula: the default
+                raw = Formulas.__dict__.get(name)
+            if name == "initial_state" and raw is None:
                 functions.append(None)
                 continue
-            if not isinstance(function, types.FunctionType):
-                raise TypeError(f"{cls.__name__}.{name} must be a static method (a formula), got {function!r}")
+            if not isinstance(raw, staticmethod):
+                raise TypeError(f"{cls.__name__}.{name} must be a static method (a formula), got {raw!r}")
+            function = raw.__func__
             functions.append(function)
             setattr(self, name, function)
         self.initial_state = functions[-1]
@@ -443,9 +456,10 @@ def _norm(v):
     return np.sqrt(total)
 
 
-def _stamp(f) -> int:
-    """A hash of the source of every module the kernels compile in: the formulas' modules, the
-    modules of the functions and kernels they call (transitively), this driver and the shims."""
+def source_modules(f) -> set:
+    """Every module the kernels of ``f``'s formulas compile in: the formulas' modules, the modules of
+    the functions and kernels they call (transitively, and of the mech_envs modules they name), this
+    driver and the shims."""
     modules, seen, todo = {sys.modules[__name__], formula_module}, set(), [fn for fn in f.functions if fn is not None]
     while todo:
         function = todo.pop()
@@ -462,10 +476,15 @@ def _stamp(f) -> int:
                 modules.add(value)
             elif value is not None:
                 todo.append(value)
+    return modules
+
+
+def stamp_of(modules) -> int:
+    """A hash of the modules' source: the compiled driver's cache key (:func:`mech_envs.fast.stamp`)."""
     sources = []
     for module in sorted(modules, key=lambda m: m.__name__):
         try:
             sources.append(inspect.getsource(module))
-        except (OSError, TypeError):
+        except (OSError, TypeError):  # no source file (an interactive session's module)
             sources.append(module.__name__)
     return int.from_bytes(hashlib.sha256("\n".join(sources).encode()).digest()[:7], "little")
