@@ -60,6 +60,7 @@ from mech_envs import fast as fast_path
 from mech_envs import formula as formula_module
 from mech_envs.envs.compiled import CompiledStep, Layout
 from mech_envs.formula import all_finite, formula
+from mech_envs.integrators import rk4
 
 
 # ----- declarations ------------------------------------------------------------------------------
@@ -133,8 +134,9 @@ class TaskLayout:
                       info=info, observation_dim=self.observation._size)
 
 
-FORMULAS = ("control", "advance", "numerically_bad", "remember", "reward", "terminal", "invariants", "info", "observe",
+FORMULAS = ("control", "advance", "rates", "numerically_bad", "remember", "reward", "terminal", "invariants", "info", "observe",
             "begin", "initial_state")
+OPTIONAL = ("advance", "rates", "initial_state")  # advance or rates: a task needs one of the two
 
 
 class Formulas:
@@ -183,14 +185,22 @@ def physical_control(env, action, state) -> np.ndarray:
 
 # ----- the reference driver (numpy) --------------------------------------------------------------
 def reference_step(env, integrate=None) -> CompiledStep:
-    """The numpy driver of ``env``'s formulas; ``integrate(states, controls)`` (B, n), (B, c) -> (B, n)
-    does the substeps (default: the system's ``integrate``)."""
+    """The numpy driver of ``env``'s formulas; ``integrate(states, controls, p)`` (B, n), (B, c) -> (B, n)
+    does the substeps (default: the system's ``integrate``, or RK4 of the task's ``rates`` formula)."""
     f = _formulas(type(env))
     layout = env.layout
     rows = _Rows(layout)
     system, dt, substeps = env.system, env.dt, env.substeps
-    if integrate is None:
-        def integrate(states, controls):
+    if integrate is None and f.advance is None:  # RK4 of the task's rates formula, on columns
+        def integrate(states, controls, p):
+            def derivative(x, u):
+                dx = np.empty_like(x)
+                f.rates(x, u, p, dx)
+                return dx
+
+            return rk4(derivative, np.array(states.T), np.array(controls.T), dt, substeps).T
+    elif integrate is None:
+        def integrate(states, controls, p):
             return system.integrate(states, controls, dt, substeps)
     control_dim = system.control_dim
 
@@ -219,7 +229,7 @@ def reference_step(env, integrate=None) -> CompiledStep:
         x0 = np.array(states.T)
         u = np.empty((control_dim, states.shape[0]))
         f.control(x0, a, p, u)
-        x = np.array(integrate(states, np.ascontiguousarray(u.T)).T)
+        x = np.array(integrate(states, np.ascontiguousarray(u.T), p).T)
         bad = np.broadcast_to(f.numerically_bad(x, p), (states.shape[0],))
         x = np.where(bad, x0, x)
         m0 = memory.T
@@ -307,9 +317,10 @@ def _kernels(f, layout, control_dim, cache_key):
     bounds, width = rows.bounds, layout.observation._size
     inv_index = np.array([getattr(layout.invariants, n) for n in layout.invariants._fields], dtype=np.int64)
     inv_width = np.array([layout.invariants._widths[n] for n in layout.invariants._fields], dtype=np.int64)
-    control, advance, numerically_bad, remember, reward = f.control, f.advance, f.numerically_bad, f.remember, f.reward
+    control, numerically_bad, remember, reward = f.control, f.numerically_bad, f.remember, f.reward
     terminal, task_invariants, task_info, observe, task_begin = f.terminal, f.invariants, f.info, f.observe, f.begin
     initial_state = f.initial_state
+    advance = f.advance if f.advance is not None else _rk4_of(f.rates, layout)
     state_dim, first_term, last_term = layout.state._size, terms.start, terms.stop
     nan = np.nan
 
@@ -403,6 +414,38 @@ def _kernels(f, layout, control_dim, cache_key):
     return njit(step), njit(begin), (njit(build) if initial_state is not None else None), njit(report_rows)
 
 
+def _rk4_of(rates, layout):
+    """The substeps of a task without a system kernel: classical RK4 of its ``rates`` formula, row by
+    row, in :func:`mech_envs.integrators.rk4_step`'s order of operations; ``dt`` and ``substeps``
+    from the record."""
+    dt_slot, substeps_slot, n = layout.record.dt, layout.record.substeps, layout.state._size
+
+    @fast_path.inline
+    def advance(x, u, p):
+        substeps = int(p[substeps_slot])
+        h = p[dt_slot] / substeps
+        half, sixth = 0.5 * h, h / 6.0
+        k = np.empty((4, n))
+        y = np.empty(n)
+        for r in range(x.shape[1]):
+            xr, ur = x[:, r], u[:, r]
+            for _ in range(substeps):
+                rates(xr, ur, p, k[0])
+                for j in range(n):
+                    y[j] = xr[j] + half * k[0, j]
+                rates(y, ur, p, k[1])
+                for j in range(n):
+                    y[j] = xr[j] + half * k[1, j]
+                rates(y, ur, p, k[2])
+                for j in range(n):
+                    y[j] = xr[j] + h * k[2, j]
+                rates(y, ur, p, k[3])
+                for j in range(n):
+                    xr[j] = xr[j] + sixth * (k[0, j] + 2.0 * (k[1, j] + k[2, j]) + k[3, j])
+
+    return advance
+
+
 class _Rows:
     """Where a driver's output rows lie (:class:`~mech_envs.envs.compiled.Layout`'s order) and where
     the observation bounds start in the parameter record."""
@@ -427,15 +470,17 @@ class _Formulas:
             raw = next((klass.__dict__[name] for klass in cls.__mro__ if name in klass.__dict__), None)
             if raw is None or getattr(raw, "__qualname__", "").startswith("MechEnv."):  # not a formula: the default
                 raw = Formulas.__dict__.get(name)
-            if name == "initial_state" and raw is None:
+            if name in OPTIONAL and raw is None:
                 functions.append(None)
+                setattr(self, name, None)
                 continue
             if not isinstance(raw, staticmethod):
                 raise TypeError(f"{cls.__name__}.{name} must be a static method (a formula), got {raw!r}")
             function = raw.__func__
             functions.append(function)
             setattr(self, name, function)
-        self.initial_state = functions[-1]
+        if self.advance is None and self.rates is None:
+            raise TypeError(f"{cls.__name__} needs an advance formula (its system's compiled RK4) or a rates formula (x' = f(x, u))")
         self.functions = tuple(functions)
         self.output_layout = cls.layout.output_layout()
         self.kernels = None  # the compiled driver's (step, begin, build), () where they do not compile
