@@ -1,4 +1,4 @@
-"""The env contract of DESIGN.md, checked for every registered id (as Gymnasium's own suite does)."""
+"""The env contract (docs/architecture.md), checked for every registered id (as Gymnasium's own suite does)."""
 
 import pickle
 import warnings

@@ -1,4 +1,4 @@
-"""The physics contract every system follows (DESIGN.md): pure numpy, no gymnasium.
+"""The physics contract every system follows (docs/architecture.md): pure numpy, no gymnasium.
 
 A system knows its state and control, the time derivative of one under the other, how to
 integrate it, and what it conserves.  Every method is batched over leading axes: a state of
