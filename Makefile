@@ -4,7 +4,7 @@ STAMP   := .venv/.installed
 export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 
-.PHONY: venv test test-slow demo bench clean
+.PHONY: venv test test-slow lint demo bench clean
 
 venv: $(STAMP)
 
@@ -22,6 +22,10 @@ test: $(STAMP)
 
 test-slow: $(STAMP)  # pytest exits 5 when nothing is marked slow: that is not a failure
 	$(PY) -m pytest -m slow -q; status=$$?; if [ $$status -eq 5 ]; then echo "no checks are marked slow"; else exit $$status; fi
+
+lint: $(STAMP)  # ruff: the rules and line length in pyproject.toml
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 
 demo: $(STAMP)
 	$(PY) -m training.demo --out runs/demo
