@@ -256,6 +256,24 @@ class MechEnv(gym.Env):
             value = values[name] = compute(state)
         return value
 
+    def __getstate__(self):
+        # the episode's step is rebuilt on unpickling (the reference driver's closures do not pickle),
+        # and the one-row batches the kernels step in place are views that pickling would copy apart
+        state = self.__dict__.copy()
+        for name in ("_compiled", "_window", "_state_rows", "_memory", "_start_invariants"):
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._window, self._compiled = None, None
+        self._memory, self._start_invariants = {}, {}
+        if self._state is not None and "_memory_rows" in state:  # a compiled episode: its views again
+            self._compiled = self.episode_step()
+            layout = self._compiled.layout
+            self._state_rows = self._state.reshape(1, -1)
+            self._memory, self._start_invariants = layout.memory_views(self._memory_rows[0]), layout.start_views(self._start_rows[0])
+
     # ----- the Gymnasium API ----------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:

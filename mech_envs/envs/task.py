@@ -167,8 +167,10 @@ class Formulas:
 def pack_record(env) -> np.ndarray:
     """The env's parameter record: each name of ``layout.record`` read from the env's attribute of
     that name, then the observation space's bounds (the drivers clip to them)."""
-    space = env.observation_space
-    values = [getattr(env, name) for name in env.layout.record._fields]
+    space, record = env.observation_space, env.layout.record
+    values = [getattr(env, name) for name in record._fields]
+    if len(values) != record._size:  # vector entries: each value as its width of numbers
+        values = [v for name, value in zip(record._fields, values) for v in np.broadcast_to(value, (record._widths[name],)).tolist()]
     return np.array(values + space.low.tolist() + space.high.tolist(), dtype=np.float64)
 
 
@@ -324,7 +326,7 @@ def _kernels(f, layout, control_dim, cache_key):
     state_dim, first_term, last_term = layout.state._size, terms.start, terms.stop
     nan = np.nan
 
-    @fast_path.inline
+    @formula  # not a numba dispatcher: numba keys the disk cache on a pickle of the kernels' closure
     def report(x, m, start, terminated, p, out):
         v = out[invariants]
         task_invariants(x, p, v)
@@ -420,7 +422,7 @@ def _rk4_of(rates, layout):
     from the record."""
     dt_slot, substeps_slot, n = layout.record.dt, layout.record.substeps, layout.state._size
 
-    @fast_path.inline
+    @formula  # (a formula, not a dispatcher: see report in _kernels)
     def advance(x, u, p):
         substeps = int(p[substeps_slot])
         h = p[dt_slot] / substeps
