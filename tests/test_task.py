@@ -315,3 +315,24 @@ def test_a_layout_without_info_entries():
     observation, reward, terminated, info = layout.single(np.array([[1.5], [0.0], [0.0], [0.25], [3.0], [4.0]]))
     assert reward == 1.5 and not terminated and info == {"numerical_error": False, "reward_a": 0.25}
     assert observation.tolist() == [3.0, 4.0]
+
+
+@needs_numba
+def test_the_kernels_cache_key_is_the_same_in_every_process():
+    """numba keys its disk cache on a pickle of the kernel's closure cells: anything in them that pickles
+    differently per process (a dispatcher's uuid, a class made at run time) would make every process
+    compile anew (it did: 8 s for the wedge at every start)."""
+    import subprocess
+    import sys
+
+    code = ("import hashlib, gymnasium as gym, mech_envs\n"
+            "from numba.core.serialize import dumps\n"
+            "from mech_envs.envs import task\n"
+            "for env_id in mech_envs.ENV_IDS:\n"
+            "    env = gym.make(env_id).unwrapped\n"
+            "    f = task._formulas(type(env))\n"
+            "    for kernel in task._kernels(f, env.layout, env.system.control_dim, 0):\n"
+            "        if kernel is not None:\n"
+            "            print(hashlib.sha256(dumps(tuple(c.cell_contents for c in kernel.py_func.__closure__))).hexdigest())\n")
+    first, second = (subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout for _ in range(2))
+    assert first == second and len(first.split()) >= 3 * len(mech_envs.ENV_IDS)
