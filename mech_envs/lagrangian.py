@@ -266,9 +266,113 @@ class LagrangianModel:
         own = {self.time, *self._q.values(), *self._qd.values()}
         return {s for s in self._L.free_symbols if s not in own}
 
+    def parameter_names(self) -> list[str]:
+        """The parameter symbols' names, sorted: the order of their slots in a generated record."""
+        return sorted(str(s) for s in self.parameter_symbols())
+
+    def generated(self, actuated: Iterable | None = None, terminate=None):
+        """The model's formulas as a generated module (:mod:`mech_envs.codegen`), cached on disk by a
+        hash of T, V, the coordinates, ``actuated`` and ``terminate``:
+
+        * ``rates(x, u, p, dx)``: ``x' = f(x, u)`` in the Lagrangian form, state ``(q, q', [t])``,
+          control the actuated generalised forces then the driven accelerations; the mass matrix
+          solved by an elimination printed out for its size (it is symmetric positive definite, so
+          no pivoting is needed);
+        * ``energy(x, p)``: T + V;
+        * ``momenta(x, p, v)``: the conjugate momenta of the cyclic coordinates that no force acts
+          on, conserved along every controlled motion, into ``v`` in order;
+        * ``terminate(x, p)``: the sympy condition ``terminate`` (False if None).
+
+        The model's parameters are ``p[0..k)``, in :meth:`parameter_names` order.
+        """
+        from mech_envs import codegen
+
+        actuated = list(self.free if actuated is None else actuated)
+        if terminate is not None and not isinstance(terminate, (sp.Basic, bool)):
+            raise TypeError(f"terminate must be a sympy condition (e.g. sp.Abs(x) > 2.4), got {type(terminate).__name__}")
+        names = self.parameter_names()
+        key = codegen.key_of("lagrangian formulas v4", self.T, self.V, tuple(self.coordinates), tuple(self.driven), self.time,
+                             tuple(actuated), terminate if terminate is not None else "none", tuple(names))
+        return codegen.load(key, lambda: self._formula_source(actuated, terminate, names, key))
+
+    def conserved_under(self, actuated: Iterable) -> list:
+        """The cyclic coordinates whose momentum no control changes: not actuated (a driven coordinate's
+        imposed acceleration does not enter a cyclic coordinate's equation)."""
+        return [q for q in self.cyclic_coordinates if q not in list(actuated)]
+
+    def _formula_source(self, actuated, terminate, names, key) -> str:
+        from mech_envs import codegen
+
+        n, t = len(self.coordinates), self.time
+        x = sp.symbols(f"x_0:{2 * n + 1}")  # q, q', t
+        u = sp.symbols(f"u_0:{len(actuated) + len(self.driven) + 1}")
+        p = {sp.Symbol(name): sp.Symbol(f"p_{k}") for k, name in enumerate(names)}
+        to_slots = {**{self._q[q]: x[i] for i, q in enumerate(self.coordinates)},
+                    **{self._qd[q]: x[n + i] for i, q in enumerate(self.coordinates)}, t: x[2 * n]}
+        to_slots.update({s: p[sp.Symbol(str(s))] for s in self.parameter_symbols()})
+
+        def slots(expr):
+            return sp.sympify(expr).xreplace(to_slots)
+
+        def reads(symbols_used, skip=()):
+            lines = [f"    x_{i} = x[{i}]" for i in range(2 * n)]
+            lines.append(f"    x_{2 * n} = x[{2 * n}]" if self.explicitly_time_dependent else f"    x_{2 * n} = 0.0")
+            lines += [f"    p_{k} = p[{k}]" for k in range(len(names))]
+            return lines
+
+        m_ff, m_fd, b = self._lagrange_terms
+        nf = len(self.free)
+        force = {q: u[k] for k, q in enumerate(actuated)}
+        driven_acc = [u[len(actuated) + k] for k in range(len(self.driven))]
+        outputs = [(f"m_{i}_{j}", slots(m_ff[i, j])) for i in range(nf) for j in range(i, nf)]
+        for i, q in enumerate(self.free):
+            rhs = force.get(q, 0) - slots(b[i])
+            if m_fd is not None:
+                rhs -= sum(slots(m_fd[i, d]) * driven_acc[d] for d in range(len(self.driven)))
+            outputs.append((f"r_{i}", rhs))
+        lines = ["@formula", "def rates(x, u, p, dx):", f'    """q\' and q\'\' (and 1 for t) of the state record under the controls ({key})."""']
+        lines += reads(None)
+        lines += [f"    u_{k} = u[{k}]" for k in range(len(actuated) + len(self.driven))]
+        lines += codegen.straight_line(outputs)
+        # M a = r, M symmetric positive definite: elimination without pivoting, printed for nf
+        for i in range(nf):
+            for j in range(i):
+                lines.append(f"    m_{i}_{j} = m_{j}_{i}")
+        for k in range(nf):
+            for i in range(k + 1, nf):
+                lines.append(f"    f_{i}_{k} = m_{i}_{k} / m_{k}_{k}")
+                for j in range(k + 1, nf):
+                    lines.append(f"    m_{i}_{j} = m_{i}_{j} - f_{i}_{k} * m_{k}_{j}")
+                lines.append(f"    r_{i} = r_{i} - f_{i}_{k} * r_{k}")
+        for i in reversed(range(nf)):
+            known = " - ".join([f"r_{i}"] + [f"m_{i}_{j} * a_{j}" for j in range(i + 1, nf)])
+            lines.append(f"    a_{i} = ({known}) / m_{i}_{i}")
+        for i in range(n):
+            lines.append(f"    dx[{i}] = x_{n + i}")
+        for k, q in enumerate(self.free):
+            lines.append(f"    dx[{n + self.coordinates.index(q)}] = a_{k}")
+        for d, q in enumerate(self.driven):
+            lines.append(f"    dx[{n + self.coordinates.index(q)}] = u_{len(actuated) + d}")
+        if self.explicitly_time_dependent:
+            lines.append(f"    dx[{2 * n}] = 1.0")
+        lines += ["", ""]
+        lines += ["@formula", "def energy(x, p):", '    """T + V of the state record."""'] + reads(None)
+        lines += codegen.straight_line([("e", slots(self._to_symbols(self.T + self.V)))]) + ["    return e", "", ""]
+        conserved = self.conserved_under(actuated)
+        lines += ["@formula", "def momenta(x, p, v):", '    """The momenta of the cyclic coordinates no control acts on."""'] + reads(None)
+        if conserved:
+            lines += codegen.straight_line([(f"v[{k}]", slots(self._momenta_symbols[q])) for k, q in enumerate(conserved)])
+        lines += ["", ""]
+        lines += ["@formula", "def terminate(x, p):", '    """The user\'s termination condition."""'] + reads(None)
+        if terminate is None or terminate is sp.false or terminate is False:
+            lines.append("    return False")
+        else:
+            condition = self._to_symbols(sp.sympify(terminate))
+            lines += codegen.straight_line([("stop", slots(condition))]) + ["    return stop"]
+        return codegen.HEADER.format(what="LagrangianModel.generated", key=key) + "\n\n" + "\n".join(lines) + "\n"
+
     def to_system(self, parameters: Mapping | None = None, actuated: Iterable | None = None, form: str = "lagrangian") -> "LagrangianSystem":
         """A lambdified :class:`~mech_envs.systems.base.System` with numeric ``parameters``.
-
         Args:
             parameters: ``{symbol: value}`` for every parameter symbol of T and V.
             actuated: free coordinates that receive a generalised force (the control); all free
@@ -278,6 +382,30 @@ class LagrangianModel:
                 ``(q..., p..., [t])`` integrated by Hamilton's equations.
         """
         return LagrangianSystem(self, parameters or {}, actuated, form)
+
+
+def register(env_id: str, model: LagrangianModel, max_episode_steps: int = 200, **task_kwargs) -> None:
+    """Register ``env_id`` as a :class:`~mech_envs.envs.lagrangian_env.LagrangianEnv` of ``model`` with the
+    task arguments ``task_kwargs``: then ``gym.make(env_id)``, ``gym.make_vec(env_id, n,
+    vectorization_mode="vector_entry_point")``, ``mech_envs.make_sb3_vec_env(env_id, n)``, ``python -m
+    training.train --env env_id --gym-packages <your module>`` and rl-zoo3 (``--gym-packages``) reach it.
+
+    The arguments are checked here, by building the env once, so that a mistake shows at registration
+    rather than in a training job."""
+    import gymnasium as gym
+
+    from mech_envs.envs.lagrangian_env import ENTRY_POINT, LagrangianEnv
+    from mech_envs.vector import vector_entry_point
+
+    if not isinstance(env_id, str) or "/" not in env_id or "-v" not in env_id:
+        raise ValueError(f"env_id must look like 'namespace/Name-v0', got {env_id!r}")
+    kwargs = {"model": model, **task_kwargs, "max_episode_steps": max_episode_steps}
+    LagrangianEnv(**kwargs).close()
+    entry_point = ENTRY_POINT
+    if env_id in gym.registry:
+        del gym.registry[env_id]  # registering again replaces (a re-run notebook cell, a changed model)
+    gym.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point(entry_point),
+                 max_episode_steps=max_episode_steps, kwargs=kwargs)
 
 
 def _batched(function, batch_shape) -> np.ndarray:
@@ -309,6 +437,10 @@ class LagrangianSystem(System):
             if not np.isfinite(v):
                 raise ValueError(f"parameter {symbol} must be finite, got {value!r}")
             values[symbol] = v
+        unknown = set(values) - model.parameter_symbols()
+        if unknown:
+            raise ValueError(f"parameters names symbols that T and V do not contain: {sorted(map(str, unknown))}; "
+                             f"the model's parameters: {sorted(map(str, model.parameter_symbols()))}")
         missing = model.parameter_symbols() - set(values)
         if missing:
             raise ValueError(f"parameters lacks values for {sorted(map(str, missing))}")
@@ -406,6 +538,12 @@ class LagrangianSystem(System):
         if self.time_dependent:
             parts.append(np.ones(batch + (1,)))
         return np.concatenate(parts, axis=-1)
+
+    def mass_matrix(self, state: np.ndarray) -> np.ndarray:
+        """``M_ff = ∂²L/∂q_f'∂q_f'`` of the free coordinates at state(s) (..., n) -> (..., nf, nf) (Lagrangian form)."""
+        state = np.asarray(state, dtype=np.float64)
+        batch = state.shape[:-1]
+        return _batched(self._mass(*self._columns(state)), batch).reshape(batch + (self._nf, self._nf))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """T + V (J) in the Lagrangian form; H in the Hamiltonian form (the same for natural systems)."""

@@ -1,22 +1,52 @@
 """LagrangianEnv: a Gymnasium env from a :class:`~mech_envs.lagrangian.LagrangianModel` and a task spec.
 
 The user writes T and V (sympy), says which coordinates are actuated and how hard, what state to
-reach and how to weigh the error; the env does the rest with the same machinery as the registered
-envs (:class:`~mech_envs.envs.base.MechEnv`: clipping, substepped RK4, numerical checks, info).
-Needs sympy (``pip install "mech_envs[lagrangian]"``); the registered envs do not.
+reach, what ends an episode and how to score it; the env is a task written once
+(:mod:`mech_envs.envs.task`) like every registered one: the model's equations of motion, energy and
+conserved momenta are generated as formulas (:meth:`LagrangianModel.generated`, cached on disk),
+and the task's reward, termination, success and observation are formulas over the model's records.
+So it runs on the compiled driver (single env, native vector env, SB3 adapter) and on the numpy
+reference driver, as the built-in envs do.  ``mech_envs.lagrangian.register`` gives it an id.
+Needs sympy (``pip install "mech_envs[lagrangian]"``); the registered built-in envs do not.
 """
 
 from __future__ import annotations
 
-from typing import Iterable, Mapping
+from typing import Mapping
 
 import gymnasium as gym
 import numpy as np
+import sympy as sp
 
 from mech_envs import validation
 from mech_envs.envs.base import MechEnv
+from mech_envs.envs.task import Argument, TaskLayout, fields
+from mech_envs.formula import formula, where
 from mech_envs.lagrangian import LagrangianModel
 from mech_envs.render.canvas import Canvas
+
+#: where the zero of an angular coordinate points in the picture (the angle grows counterclockwise)
+ZERO_DIRECTIONS = {"down": -np.pi / 2, "up": np.pi / 2, "right": 0.0, "left": np.pi}
+REWARDS = ("quadratic", "alive")
+ENTRY_POINT = "mech_envs.envs.lagrangian_env:LagrangianEnv"
+
+
+def _model(name, value):
+    if not isinstance(value, LagrangianModel):
+        raise TypeError(f"{name} must be a LagrangianModel, got {type(value).__name__}")
+    return value
+
+
+def _as_is(name, value):
+    return value
+
+
+def _choice(options):
+    def check(name, value):
+        if value not in options:
+            raise ValueError(f"{name} must be one of {list(options)}, got {value!r}")
+        return value
+    return check
 
 
 def _per_component(name: str, value, length: int) -> np.ndarray:
@@ -31,8 +61,9 @@ class LagrangianEnv(MechEnv):
 
     ## Description
     The equations of motion are Lagrange's, ``d/dt (∂L/∂q') - ∂L/∂q = Q``, derived symbolically from
-    the model's T and V by :class:`~mech_envs.lagrangian.LagrangianModel` and integrated by RK4 in
-    the state ``x = (q, q')`` (plus ``t`` if L depends on time explicitly, starting at 0).
+    the model's T and V by :class:`~mech_envs.lagrangian.LagrangianModel`, generated as compiled
+    formulas and integrated by RK4 in the state ``x = (q, q')`` (plus ``t`` if L depends on time
+    explicitly, starting at 0).
 
     ## Action Space
     ``Box(-1, 1, (m,), float32)``: the generalised forces on the ``actuated`` coordinates (then the
@@ -44,34 +75,35 @@ class LagrangianEnv(MechEnv):
     is in ``angular``, else ``q - q*``; then ``q' / velocity_scale`` for every coordinate.
 
     ## Rewards
-    ``r = -(eᵀ W e + action_cost |action|²)`` with ``e = x - x*`` (angle errors wrapped to (-π, π])
-    and ``W = diag(state_cost)``.
+    With ``e = x - x*`` (angle errors wrapped to (-π, π]) and ``W = diag(state_cost)``:
+
+    * ``reward="quadratic"``: ``r = -(eᵀ W e + action_cost |action|²)``, for tasks without a failure state;
+    * ``reward="alive"``: ``r = 1 - min(sqrt(eᵀ W e) / tolerance, 1) - action_cost |action|²``,
+      CartPole's shape: positive while the episode lasts, so that failing early never pays.
 
     ## Starting State
     ``initial_state`` (default: the target) plus noise uniform in ``±initial_noise`` per component.
 
     ## Episode End
-    Truncated after ``max_episode_steps``; terminated only on numerical trouble (non-finite state).
+    Terminated when a coordinate leaves its ``bounds``, when the ``terminate`` condition (a sympy
+    relation in the coordinates, e.g. ``sp.Abs(theta) > 0.2``) holds, or on numerical trouble;
+    truncated after ``max_episode_steps``.  ``info["is_success"]``: ``|e_i| < success_tolerance_i`` for
+    every state component at that step (and not terminated).
+
+    ## Info
+    ``energy`` (T + V: a force acts, so it is reported, not checked), the conserved momenta ``p_<q>``
+    of the cyclic coordinates no control acts on (with their drift since reset), ``is_success``.
 
     ## Arguments
-    | Argument | Default | Meaning |
-    |----------|---------|---------|
-    | model | - | a :class:`~mech_envs.lagrangian.LagrangianModel` |
-    | parameters | {} | ``{symbol: value}`` for T and V's parameters |
-    | actuated | all free coordinates | coordinates that receive a generalised force |
-    | max_force | 1.0 | force limit(s) at ``|action| = 1`` (scalar or per control) |
-    | target | zeros | x* = (q*, q'*), length 2n |
-    | state_cost | 1 on q, 0.1 on q' | diagonal of W, length 2n |
-    | action_cost | 0.01 | weight of ``|action|²`` |
-    | angular | () | coordinates that are angles |
-    | initial_state, initial_noise | target, 0.1 | the start distribution |
-    | velocity_scale, obs_bound | 1.0, 10.0 | observation scaling and clip |
-    | max_episode_steps | 200 | episode length (the env truncates itself) |
-    | dt, substeps | 0.05, 10 | control period (s), RK4 steps per control step |
-    | render_mode | None | ``"rgb_array"`` (one dial per coordinate) or ``"human"`` |
+    {arguments}
+
+    ``model`` aside, a sequence argument has one entry per state component (2n), per coordinate
+    (``bounds``, ``zero_direction``: dicts keyed by coordinate) or per control (``max_force``).
 
     ## Version History
-    * v0: initial version.
+    * v1: compiled formulas generated from the model; termination, success, the alive reward,
+      registration (``mech_envs.lagrangian.register``), the picture's zero directions.
+    * v0: initial version (numpy hooks over a lambdified system).
 
     ## References
     The course notes §2.1 (the seven-step procedure); Goldstein, *Classical Mechanics* ch. 1-2, 8.
@@ -85,70 +117,108 @@ class LagrangianEnv(MechEnv):
     ((3,), (1,))
     """
 
-    def __init__(self, model: LagrangianModel, parameters: Mapping | None = None, actuated: Iterable | None = None, max_force=1.0,
-                 target=None, state_cost=None, action_cost: float = 0.01, angular: Iterable = (), initial_state=None, initial_noise=0.1,
-                 velocity_scale: float = 1.0, obs_bound: float = 10.0, max_episode_steps: int = 200, dt: float = 0.05, substeps: int = 10,
-                 render_mode: str | None = None):
-        if not isinstance(model, LagrangianModel):
-            raise TypeError(f"model must be a LagrangianModel, got {type(model).__name__}")
-        system = model.to_system(parameters or {}, actuated=actuated)
+    arguments = (
+        Argument("model", None, "a :class:`~mech_envs.lagrangian.LagrangianModel`", _model, "-"),
+        Argument("parameters", None, "``{symbol: value}`` for T and V's parameters", _as_is, "{}"),
+        Argument("actuated", None, "coordinates that receive a generalised force", _as_is, "all free coordinates"),
+        Argument("max_force", 1.0, "force limit(s) at ``|action| = 1`` (scalar or per control)", _as_is),
+        Argument("target", None, "x* = (q*, q'*), length 2n", _as_is, "zeros"),
+        Argument("state_cost", None, "diagonal of W, length 2n", _as_is, "1 on q, 0.1 on q'"),
+        Argument("action_cost", 0.01, "weight of ``|action|²``", validation.at_least_zero),
+        Argument("reward", "quadratic", "``\"quadratic\"`` or ``\"alive\"`` (Rewards)", _choice(REWARDS), '"quadratic"'),
+        Argument("tolerance", 1.0, "the alive reward's scale of ``sqrt(eᵀ W e)``", validation.greater_than_zero),
+        Argument("bounds", None, "``{coordinate: (low, high)}``: leaving them terminates", _as_is, "none"),
+        Argument("terminate", None, "a sympy condition in the coordinates that terminates", _as_is, "none"),
+        Argument("success_tolerance", None, "per state component, for ``is_success``", _as_is, "0.1 on q, 0.5 on q'"),
+        Argument("angular", (), "coordinates that are angles", _as_is),
+        Argument("zero_direction", "down", "where an angle's zero points in the picture: one of "
+                 "``down, up, right, left``, or a dict per coordinate", _as_is, '"down"'),
+        Argument("initial_state", None, "the start's centre, length 2n", _as_is, "target"),
+        Argument("initial_noise", 0.1, "the start's half-width, per state component", _as_is),
+        Argument("velocity_scale", 1.0, "observation scale of q'", validation.greater_than_zero),
+        Argument("obs_bound", 10.0, "observation clip", validation.greater_than_zero),
+        Argument("max_episode_steps", 200, "episode length (the env truncates itself)", validation.integer(1)),
+        Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
+        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+    )
+
+    def __new__(cls, *args, **kwargs):
+        """An instance of the model's own task class (its records and generated formulas)."""
+        if cls is not LagrangianEnv:
+            return super().__new__(cls)
+        model = args[0] if args else kwargs.get("model")
+        _model("model", model)
+        actuated = args[2] if len(args) > 2 else kwargs.get("actuated")
+        angular = args[12] if len(args) > 12 else kwargs.get("angular", ())
+        return super().__new__(_task_class(model, actuated, kwargs.get("terminate"), angular))
+
+    def __reduce__(self):
+        # the model's task class is made at run time: rebuild through LagrangianEnv, then the state
+        return _rebuild, (self._given,), self.__dict__
+
+    def setup(self, render_mode):
+        model = self.model
+        self._given = {a.name: getattr(self, a.name) for a in self.arguments} | {"render_mode": render_mode}
+        system = model.to_system(self.parameters or {}, actuated=self.actuated)
         if system.control_dim == 0:
             raise ValueError("actuated must name at least one coordinate (or the model must have a driven one): the env needs an action")
         n = len(model.coordinates)
-        self.model, self.n = model, n
-        self.angular = list(angular)
+        self.n = n
+        self.start_env(system, render_mode)
         for q in self.angular:
             if q not in model.coordinates:
                 raise ValueError(f"angular coordinate {q!r} is not one of the coordinates {model.coordinates}")
-        self._angular_mask = np.array([q in self.angular for q in model.coordinates] + [False] * n)
-        self.target = np.zeros(2 * n) if target is None else _per_component("target", target, 2 * n)
-        self.state_cost = np.r_[np.ones(n), 0.1 * np.ones(n)] if state_cost is None else _per_component("state_cost", state_cost, 2 * n)
+        for name, value in system.parameters.items():
+            setattr(self, f"param_{name}", value)
+        self.max_force = _per_component("max_force", self.max_force, system.control_dim)
+        if np.any(self.max_force < 0):
+            raise ValueError(f"the control limit must be finite and >= 0, got {self.max_force}")
+        self.target = np.zeros(2 * n) if self.target is None else _per_component("target", self.target, 2 * n)
+        self.state_cost = np.r_[np.ones(n), 0.1 * np.ones(n)] if self.state_cost is None else _per_component("state_cost", self.state_cost, 2 * n)
         if np.any(self.state_cost < 0):
             raise ValueError(f"state_cost must be >= 0, got {self.state_cost}")
-        self.action_cost = validation.positive("action_cost", action_cost, allow_zero=True)
-        self.initial_state = self.target.copy() if initial_state is None else _per_component("initial_state", initial_state, 2 * n)
-        self.initial_noise = _per_component("initial_noise", initial_noise, 2 * n)
+        self.alive = float(self.reward == "alive")
+        default_tolerance = np.r_[0.1 * np.ones(n), 0.5 * np.ones(n)]
+        self.success_tolerance = default_tolerance if self.success_tolerance is None else _per_component("success_tolerance", self.success_tolerance, 2 * n)
+        self.low, self.high = np.full(n, -np.inf), np.full(n, np.inf)
+        for q, (low, high) in dict(self.bounds or {}).items():
+            if q not in model.coordinates:
+                raise ValueError(f"bounds: {q!r} is not one of the coordinates {model.coordinates}")
+            if not float(low) < float(high):
+                raise ValueError(f"bounds of {q!r} must be (low, high) with low < high, got {(low, high)!r}")
+            i = model.coordinates.index(q)
+            self.low[i], self.high[i] = float(low), float(high)
+        self.initial_state = self.target.copy() if self.initial_state is None else _per_component("initial_state", self.initial_state, 2 * n)
+        self.initial_noise = _per_component("initial_noise", self.initial_noise, 2 * n)
         if np.any(self.initial_noise < 0):
             raise ValueError(f"initial_noise must be >= 0, got {self.initial_noise}")
-        self.velocity_scale = validation.positive("velocity_scale", velocity_scale)
-        self.obs_bound = validation.positive("obs_bound", obs_bound)
-        self.max_episode_steps = validation.integer_at_least("max_episode_steps", max_episode_steps, 1)
-        super().__init__(system, dt=dt, substeps=substeps, max_control=max_force, render_mode=render_mode)
-        dim = sum(2 if a else 1 for a in self._angular_mask[:n]) + n
-        self.observation_space = gym.spaces.Box(-self.obs_bound, self.obs_bound, (dim,), dtype=np.float32)
+        centre = np.r_[self.initial_state, 0.0] if system.time_dependent else self.initial_state
+        mass = system.mass_matrix(centre)
+        if not np.all(np.isfinite(mass)) or abs(np.linalg.det(mass)) <= 1e-12 * max(1.0, float(np.abs(mass).max())) ** mass.shape[0]:
+            raise ValueError(f"the mass matrix ∂²T/∂q'∂q' is singular at the start state {self.initial_state.tolist()} "
+                             f"(det {np.linalg.det(mass):.3g}): the coordinates are singular there (a pole of spherical "
+                             "coordinates, say); move initial_state or choose other coordinates")
+        directions = self.zero_direction if isinstance(self.zero_direction, Mapping) else {q: self.zero_direction for q in model.coordinates}
+        for q, direction in directions.items():
+            if direction not in ZERO_DIRECTIONS:
+                raise ValueError(f"zero_direction must be one of {list(ZERO_DIRECTIONS)}, got {direction!r} for {q!r}")
+        self._zero_angles = np.array([ZERO_DIRECTIONS[directions.get(q, "down")] for q in model.coordinates])
+        self.observation_space = gym.spaces.Box(-self.obs_bound, self.obs_bound, (self.layout.observation._size,), dtype=np.float32)
+        if self.spec is None:  # an env built directly: a spec that rebuilds it (env checkers make a second one)
+            given = {k: v for k, v in self._given.items() if k != "render_mode"}
+            self.spec = gym.envs.registration.EnvSpec(f"mech_envs/Lagrangian-{type(self).key}-v1", entry_point=ENTRY_POINT,
+                                                      max_episode_steps=self.max_episode_steps, kwargs=given)
 
-    def error(self, state: np.ndarray) -> np.ndarray:
-        """``x - x*`` over (q, q') with angle errors wrapped to (-π, π]; (..., 2n)."""
-        e = state[..., : 2 * self.n] - self.target
-        wrapped = np.pi - np.mod(np.pi - e, 2 * np.pi)
-        return np.where(self._angular_mask, wrapped, e)
-
-    def sample_state(self, rng):
+    def draw(self, rng):
         x = self.initial_state + rng.uniform(-1.0, 1.0, 2 * self.n) * self.initial_noise
         return np.r_[x, 0.0] if self.system.time_dependent else x
 
-    def observe(self, state):
-        parts = []
-        e = self.error(state)
-        for i in range(self.n):
-            if self._angular_mask[i]:
-                parts += [np.cos(state[..., i]), np.sin(state[..., i])]
-            else:
-                parts.append(e[..., i])
-        parts += [state[..., self.n + i] / self.velocity_scale for i in range(self.n)]
-        return np.stack(parts, axis=-1)
-
-    def reward(self, previous, state, action):
-        e = self.error(state)
-        tracking = -np.sum(self.state_cost * e * e, axis=-1)
-        effort = -self.action_cost * np.sum(action**2, axis=-1)
-        return tracking + effort, {"tracking": tracking, "action": effort}
-
-    def initial_memory(self, state):
-        return {"steps": np.zeros(state.shape[:-1], dtype=np.int64)}
-
-    def update_memory(self, memory, state):
-        return {"steps": memory["steps"] + 1}
+    def error(self, state: np.ndarray) -> np.ndarray:
+        """``x - x*`` over (q, q') with angle errors wrapped to (-π, π]; (..., 2n)."""
+        e = np.asarray(state)[..., : 2 * self.n] - self.target
+        wrapped = np.pi - np.mod(np.pi - e, 2 * np.pi)
+        angular = np.array([q in self.angular for q in self.model.coordinates] + [False] * self.n)
+        return np.where(angular, wrapped, e)
 
     def step(self, action):
         obs, reward, terminated, _, info = super().step(action)
@@ -156,17 +226,20 @@ class LagrangianEnv(MechEnv):
         return obs, reward, terminated, truncated, info
 
     def render_frame(self, state):
-        """One dial per coordinate: a hand at angle q for angles, a bar of length q - q* otherwise."""
+        """One dial per coordinate: a hand at angle q from the coordinate's zero direction for angles,
+        a bar of length q - q* otherwise; the target in red."""
         size, n = 400, self.n
         canvas = Canvas(size, size, extent=1.0)
         radius = 0.8 / n
+        angular = [q in self.angular for q in self.model.coordinates]
         for i in range(n):
             centre = np.array([-1.0 + (2 * i + 1) / n, 0.0])
             ring = np.linspace(0, 2 * np.pi, 49)
             canvas.polyline(centre + radius * np.stack([np.cos(ring), np.sin(ring)], -1), (190, 190, 180), 2)
-            if self._angular_mask[i]:  # q = 0 points down, like a hanging pendulum
-                hand = centre + radius * np.array([np.sin(state[i]), -np.cos(state[i])])
-                goal = centre + radius * np.array([np.sin(self.target[i]), -np.cos(self.target[i])])
+            if angular[i]:
+                zero = self._zero_angles[i]
+                hand = centre + radius * np.array([np.cos(zero + state[i]), np.sin(zero + state[i])])
+                goal = centre + radius * np.array([np.cos(zero + self.target[i]), np.sin(zero + self.target[i])])
             else:
                 hand = centre + np.array([radius * np.tanh(state[i] - self.target[i]), 0.0])
                 goal = centre
@@ -174,3 +247,126 @@ class LagrangianEnv(MechEnv):
             canvas.line(centre, hand, (52, 101, 164), 5)
             canvas.disc(hand, 8, (52, 101, 164))
         return canvas.image
+
+
+def _rebuild(given):
+    return LagrangianEnv(**given)
+
+
+_CLASSES: dict[tuple, type] = {}  # (generated module, angular mask) -> the model's task class
+
+
+def _task_class(model: LagrangianModel, actuated, terminate, angular) -> type:
+    """The task class of one model: its records and the generated formulas, made once per process."""
+    generated = model.generated(actuated, terminate)
+    coordinates = model.coordinates
+    actuated = list(model.free if actuated is None else actuated)
+    angular_mask = tuple(q in list(angular) for q in coordinates)
+    key = (generated.__name__, angular_mask)
+    cls = _CLASSES.get(key)
+    if cls is None:
+        cls = _CLASSES[key] = _make_task_class(model, generated, actuated, angular_mask)
+    return cls
+
+
+def _make_task_class(model, generated, actuated, angular_mask) -> type:
+    n = len(model.coordinates)
+    names = [q.func.__name__ for q in model.coordinates]
+    controls = len(actuated) + len(model.driven)
+    X = fields(*names, *[f"{name}_dot" for name in names], *(["t"] if model.explicitly_time_dependent else []), name="State")
+    P = fields(*[f"param_{name}" for name in model.parameter_names()], "dt", "substeps", ("max_force", controls), ("target", 2 * n),
+               ("state_cost", 2 * n), "action_cost", "alive", "tolerance", ("low", n), ("high", n), ("success_tolerance", 2 * n),
+               "velocity_scale", name="Record")
+    conserved = model.conserved_under(actuated)
+    M = fields("steps", name="Memory")
+    V = fields(*[f"p_{q.func.__name__}" for q in conserved], name="Invariants")
+    T = fields("tracking", "action", name="Terms")
+    I = fields("energy", "is_success", name="Info")  # noqa: E741
+    O = fields(*[part for name, a in zip(names, angular_mask) for part in ((f"cos_{name}", f"sin_{name}") if a else (name,))],
+               *[f"{name}_dot" for name in names], name="Observation")
+    # the formulas below close over plain ints, not the records: numba keys its disk cache on a pickle of
+    # a kernel's closure, and these classes, made at run time, would pickle differently in every process
+    nx, target, cost, tol, max_force, tolerance = 2 * n, P.target, P.state_cost, P.success_tolerance, P.max_force, P.tolerance
+    alive_flag, action_cost, low, high, velocity_scale = P.alive, P.action_cost, P.low, P.high, P.velocity_scale
+    tracking, action, steps, energy_slot, success = T.tracking, T.action, M.steps, I.energy, I.is_success
+    rates, energy, momenta, terminate = generated.rates, generated.energy, generated.momenta, generated.terminate
+
+    @formula
+    def error(x, p, i):
+        """Component i of x - x*, an angle's wrapped to (-π, π]."""
+        e = x[i] - p[target + i]
+        return np.pi - np.mod(np.pi - e, 2.0 * np.pi) if i < n and angular_mask[i] else e
+
+    @formula
+    def weighted_error(x, p):
+        total = 0.0 * x[0]
+        for i in range(nx):
+            e = error(x, p, i)
+            total = total + p[cost + i] * (e * e)
+        return total
+
+    @formula
+    def control(x, a, p, u):
+        for k in range(controls):
+            u[k] = a[k] * p[max_force + k]
+
+    @formula
+    def reward(x0, x, a, m, p, terms):
+        w = weighted_error(x, p)
+        alive = 1.0 - np.minimum(np.sqrt(w) / p[tolerance], 1.0)
+        terms[tracking] = where(p[alive_flag] > 0.5, alive, -w)
+        effort = 0.0
+        for k in range(controls):
+            effort = effort + a[k] * a[k]
+        terms[action] = -p[action_cost] * effort
+
+    @formula
+    def terminal(x, m, p):
+        out = terminate(x, p)
+        for i in range(n):
+            out = np.logical_or(out, np.logical_or(x[i] < p[low + i], x[i] > p[high + i]))
+        return out
+
+    @formula
+    def remember(x0, x, a, m, p):
+        m[steps] = m[steps] + 1.0
+
+    @formula
+    def begin(x, m, p):
+        m[steps] = 0.0 * x[0]
+
+    @formula
+    def invariants(x, p, v):
+        momenta(x, p, v)
+
+    @formula
+    def info(x, m, terminated, p, i):
+        i[energy_slot] = energy(x, p)
+        held = np.logical_not(terminated)
+        for j in range(nx):
+            held = np.logical_and(held, np.abs(error(x, p, j)) < p[tol + j])
+        i[success] = held
+
+    @formula
+    def observe(x, m, p, o):
+        j = 0
+        for i in range(n):
+            if angular_mask[i]:
+                o[j], o[j + 1] = np.cos(x[i]), np.sin(x[i])
+                j += 2
+            else:
+                o[j] = error(x, p, i)
+                j += 1
+        for i in range(n):
+            o[j + i] = x[n + i] / p[velocity_scale]
+
+    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, booleans=("is_success",))
+    namespace = {"layout": layout, "key": generated.__name__.rsplit("_", 1)[-1], "__module__": __name__,
+                 "__doc__": LagrangianEnv.__doc__}
+    for name, function in (("control", control), ("rates", rates), ("reward", reward), ("terminal", terminal), ("remember", remember),
+                           ("begin", begin), ("invariants", invariants), ("info", info), ("observe", observe)):
+        namespace[name] = staticmethod(function)
+    return type(f"LagrangianEnv_{namespace['key']}", (LagrangianEnv,), namespace)
+
+
+__all__ = ["LagrangianEnv", "sp"]

@@ -417,13 +417,15 @@ def _kernels(f, layout, control_dim, cache_key):
 
 
 def _rk4_of(rates, layout):
-    """The substeps of a task without a system kernel: classical RK4 of its ``rates`` formula, row by
-    row, in :func:`mech_envs.integrators.rk4_step`'s order of operations; ``dt`` and ``substeps``
-    from the record."""
+    """The substeps of a task without a system kernel: classical RK4 of its ``rates`` formula, in
+    :func:`mech_envs.integrators.rk4_step`'s order of operations, ``dt`` and ``substeps`` from the
+    record.  Compiled as a kernel of its own (cached on disk), which the task's ``advance`` formula
+    calls: inlined into the driver, the four stages of a generated ``rates`` multiplied its compile time."""
     dt_slot, substeps_slot, n = layout.record.dt, layout.record.substeps, layout.state._size
+    cache_key = stamp_of({sys.modules[rates.__module__], formula_module})
 
-    @formula  # (a formula, not a dispatcher: see report in _kernels)
-    def advance(x, u, p):
+    def integrate(x, u, p):
+        cache_key  # noqa: B018  (a cell of this closure: numba's cache key)
         substeps = int(p[substeps_slot])
         h = p[dt_slot] / substeps
         half, sixth = 0.5 * h, h / 6.0
@@ -445,6 +447,17 @@ def _rk4_of(rates, layout):
                 for j in range(n):
                     xr[j] = xr[j] + sixth * (k[0, j] + 2.0 * (k[1, j] + k[2, j]) + k[3, j])
 
+    integrate = fast_path.njit(integrate)
+
+    def advance(x, u, p):
+        integrate(x, u, p)
+
+    # The driver's kernels hold this formula in their closure, and numba keys their disk cache on a
+    # pickle of it; named as a global of this module, it pickles by reference, not with the
+    # kernel above (whose pickle carries a fresh uuid in every process).
+    name = "_advance_" + "".join(c if c.isalnum() else "_" for c in f"{rates.__module__}_{rates.__qualname__}")
+    advance.__module__, advance.__name__, advance.__qualname__ = __name__, name, name
+    globals()[name] = formula(advance)
     return advance
 
 
