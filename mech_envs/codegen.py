@@ -76,6 +76,23 @@ class Printer(NumPyPrinter):
     def __init__(self):
         super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
 
+    def _logical(self, name, args):
+        """``numpy.logical_<name>`` nested pairwise (numba compiles the ufunc, not its ``reduce``)."""
+        printed = [self._print(a) for a in args]
+        out = printed[0]
+        for other in printed[1:]:
+            out = f"numpy.logical_{name}({out}, {other})"
+        return out
+
+    def _print_Or(self, expr):
+        return self._logical("or", expr.args)
+
+    def _print_And(self, expr):
+        return self._logical("and", expr.args)
+
+    def _print_Not(self, expr):
+        return f"numpy.logical_not({self._print(expr.args[0])})"
+
     def _print_Pow(self, expr, rational=False):
         base, exponent = expr.as_base_exp()
         if exponent.is_Integer and 2 <= int(exponent) <= 3:

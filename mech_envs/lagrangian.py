@@ -291,7 +291,7 @@ class LagrangianModel:
         if terminate is not None and not isinstance(terminate, (sp.Basic, bool)):
             raise TypeError(f"terminate must be a sympy condition (e.g. sp.Abs(x) > 2.4), got {type(terminate).__name__}")
         names = self.parameter_names()
-        key = codegen.key_of("lagrangian formulas v4", self.T, self.V, tuple(self.coordinates), tuple(self.driven), self.time,
+        key = codegen.key_of("lagrangian formulas v5", self.T, self.V, tuple(self.coordinates), tuple(self.driven), self.time,
                              tuple(actuated), terminate if terminate is not None else "none", tuple(names))
         return codegen.load(key, lambda: self._formula_source(actuated, terminate, names, key))
 

@@ -42,7 +42,7 @@ class MechSB3VecEnv(VecEnv):
     """
 
     def __init__(self, task: type[MechEnv] | str, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs):
-        self.task = make_task(task, env_kwargs)
+        self.task = make_task(task, env_kwargs, max_episode_steps)
         self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
         super().__init__(self.episodes.num_envs, self.task.observation_space, self.task.action_space)
         self._actions: np.ndarray | None = None
@@ -169,7 +169,8 @@ def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, moni
     if not isinstance(spec.entry_point, str):
         raise ValueError(f"{env_id} has no string entry point to build a batched env from")
     kwargs = {**spec.kwargs, **env_kwargs}
-    venv = MechSB3VecEnv(spec.entry_point, num_envs=n_envs, max_episode_steps=max_episode_steps or spec.max_episode_steps, **kwargs)
+    steps = max_episode_steps or kwargs.pop("max_episode_steps", None) or spec.max_episode_steps  # a task's own count, if any
+    venv = MechSB3VecEnv(spec.entry_point, num_envs=n_envs, max_episode_steps=steps, **kwargs)
     if seed is not None:
         venv.action_space.seed(seed)
     venv.seed(seed)

@@ -37,11 +37,14 @@ from mech_envs import validation
 from mech_envs.envs.base import MechEnv
 
 
-def make_task(task: type[MechEnv] | str, env_kwargs: dict[str, Any]) -> MechEnv:
-    """One task instance (its ``render_mode`` left None: the vector env draws frames itself)."""
+def make_task(task: type[MechEnv] | str, env_kwargs: dict[str, Any], max_episode_steps: int | None = None) -> MechEnv:
+    """One task instance (its ``render_mode`` left None: the vector env draws frames itself); a task
+    that counts its own episode length (an argument ``max_episode_steps``) is given the vector env's."""
     cls = load_env_creator(task) if isinstance(task, str) else task
     if not (isinstance(cls, type) and issubclass(cls, MechEnv)):
         raise ValueError(f"task must be a MechEnv subclass or its entry point, got {task!r}")
+    if max_episode_steps is not None and any(a.name == "max_episode_steps" for a in cls.arguments or ()):
+        env_kwargs = {**env_kwargs, "max_episode_steps": max_episode_steps}
     return cls(**env_kwargs)
 
 
@@ -328,7 +331,7 @@ class MechVectorEnv(VectorEnv):
                  render_mode: str | None = None, render_envs: int = 1, **env_kwargs):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.task = make_task(task, env_kwargs)
+        self.task = make_task(task, env_kwargs, max_episode_steps)
         self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
         self.num_envs = self.episodes.num_envs
         self.render_mode = render_mode

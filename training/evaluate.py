@@ -21,11 +21,21 @@ import numpy as np
 
 import mech_envs  # noqa: F401  (registers the ids)
 from mech_envs.controllers import classical_controller
+from training.train import import_packages
 
 BASELINES = ("zero", "random", "classical")
 EVAL_SEED = 10_000
 
 Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def has_classical_controller(env: gym.Env) -> bool:
+    """Whether the suite has a classical controller for the env's task (a user's system has none)."""
+    try:
+        classical_controller(env)
+    except ValueError:
+        return False
+    return True
 
 
 def baseline_policy(name: str, env: gym.Env, seed: int = 0) -> Policy:
@@ -185,17 +195,23 @@ def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: flo
 
 
 def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int = 20, out: pathlib.Path | None = None,
-                 baselines=BASELINES, video: bool = True) -> dict:
-    """Evaluate a run (or only the baselines when ``run_dir`` is None); write the report files."""
+                 baselines=BASELINES, video: bool = True, explicit=()) -> dict:
+    """Evaluate a run (or only the baselines when ``run_dir`` is None); write the report files.
+    ``explicit``: the baselines asked for by name (a missing classical controller is then an error)."""
     policies: dict[str, Policy] = {}
     record: dict = {}
     env_kwargs: dict = {}
     if run_dir is not None:
+        import_packages(json.loads((run_dir / "run.json").read_text()).get("gym_packages", []))
         act, record = trained_policy(run_dir)
         env_id, env_kwargs = record["env"], record.get("env_kwargs", {})
         policies["trained"] = act
     probe = gym.make(env_id, **env_kwargs)
     for name in baselines:
+        if name == "classical" and not has_classical_controller(probe):
+            if name in explicit:
+                raise ValueError(f"{env_id} has no classical controller (mech_envs.controllers): a baseline of the suite's ids")
+            continue  # a user's own system: no classical baseline to compare with
         policies[name] = baseline_policy(name, probe)
     results = {name: evaluate_policy(env_id, policy, episodes, env_kwargs) for name, policy in policies.items()}
     out = pathlib.Path(out or run_dir or pathlib.Path("runs") / f"baseline_{env_id.split('/')[-1]}")
@@ -247,12 +263,15 @@ def main(argv=None) -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", type=pathlib.Path, default=None)
     parser.add_argument("--no-video", action="store_true")
+    parser.add_argument("--gym-packages", nargs="+", default=[], metavar="MODULE", help="modules to import first (they register the ids)")
     args = parser.parse_args(argv)
     if args.run_dir is None and not (args.baseline and args.env):
         parser.error("give RUN_DIR, or --baseline NAME with --env ID")
     if args.run_dir is not None and not (args.run_dir / "run.json").exists():
         parser.error(f"{args.run_dir} is not a run directory (no run.json): train one with python -m training.train")
-    summary = evaluate_run(args.run_dir, args.env, args.episodes, args.out, tuple(args.baseline or BASELINES), not args.no_video)
+    import_packages(args.gym_packages)
+    summary = evaluate_run(args.run_dir, args.env, args.episodes, args.out, tuple(args.baseline or BASELINES), not args.no_video,
+                           explicit=tuple(args.baseline or ()))
     for name, r in summary["results"].items():
         print(f"{name:>10}: return {r['return_mean']:9.2f} ± {r['return_std']:.2f}   success {r['success_rate']:.0%}")
     print(f"wrote {summary['out']}/report.md, eval.json and the pictures")

@@ -17,10 +17,11 @@ refused either way.
 from __future__ import annotations
 
 import argparse
-import shutil
 import ast
+import importlib
 import json
 import pathlib
+import shutil
 import subprocess
 import time
 from typing import Any
@@ -51,6 +52,13 @@ def parse_env_kwargs(pairs: list[str]) -> dict[str, Any]:
     return out
 
 
+def import_packages(names) -> None:
+    """Import the modules that register the ids to train on (a user's own systems, say), as
+    rl-zoo3's ``--gym-packages`` does; ModuleNotFoundError names the module."""
+    for name in names or ():
+        importlib.import_module(name)
+
+
 def commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
@@ -77,12 +85,15 @@ def default_run_dir(env_id: str, algo: str, seed: int) -> pathlib.Path:
 
 def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None,
           env_kwargs: dict | None = None, out: pathlib.Path | None = None, resume: bool = False, progress_bar: bool = True,
-          checkpoint_every: int = 50_000, conf_file: pathlib.Path | None = None, verbose: int = 0, overwrite: bool = False) -> dict:
+          checkpoint_every: int = 50_000, conf_file: pathlib.Path | None = None, verbose: int = 0, overwrite: bool = False,
+          gym_packages=()) -> dict:
     """Train (or resume) one run; returns the run record written to ``run.json``.  A non-empty ``out``
-    needs ``resume`` (continue it) or ``overwrite`` (delete it first)."""
+    needs ``resume`` (continue it) or ``overwrite`` (delete it first).  ``gym_packages``: modules to
+    import first (they register ``env_id``); the record keeps them for ``training.evaluate``."""
     from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
+    import_packages(gym_packages)
     hp = hyperparams.load(algo, env_id, conf_file)
     timesteps = int(timesteps if timesteps is not None else hp.get("n_timesteps", 100_000))
     n_envs = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
@@ -130,6 +141,7 @@ def train(env_id: str, algo: str = "ppo", timesteps: int | None = None, seed: in
         wall = time.time() - start
         record = {
             "env": env_id, "algo": algo, "seed": seed, "n_envs": n_envs, "env_kwargs": env_kwargs, "target_timesteps": timesteps,
+            "gym_packages": list(gym_packages),
             "timesteps": int(model.num_timesteps), "normalize": norm is not None,
             "hyperparams": {k: v for k, v in hp.items()}, "commit": commit(),
             "segments": previous.get("segments", []) + [{"steps": int(model.num_timesteps), "wall_s": round(wall, 1), "interrupted": interrupted}],
@@ -156,12 +168,15 @@ def main(argv=None) -> None:
     parser.add_argument("--overwrite", action="store_true", help="delete the run in --out, if any, and start over")
     parser.add_argument("--checkpoint-every", type=int, default=50_000)
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--gym-packages", nargs="+", default=[], metavar="MODULE",
+                        help="modules to import first: they register the ids (as rl-zoo3's --gym-packages)")
     args = parser.parse_args(argv)
     if args.resume and args.overwrite:
         parser.error("--resume continues a run, --overwrite deletes it: give one")
     try:
         record = train(args.env, args.algo, args.timesteps, args.seed, args.n_envs, parse_env_kwargs(args.env_kwargs), args.out,
-                       args.resume, not args.no_progress, args.checkpoint_every, args.conf_file, overwrite=args.overwrite)
+                       args.resume, not args.no_progress, args.checkpoint_every, args.conf_file, overwrite=args.overwrite,
+                       gym_packages=args.gym_packages)
     except (FileExistsError, FileNotFoundError) as error:
         parser.error(str(error))
     print(f"{record['env']} {record['algo']} seed {record['seed']}: {record['timesteps']} steps in {record['wall_s']} s "

@@ -305,8 +305,9 @@ def _compile(f, env):
             kernels[1](states, memory, start, record, out)
             kernels[0](states, memory, start, np.zeros((1, env.action_dim)), record, out)
     except fast_path.numba.core.errors.NumbaError as error:
-        warnings.warn(f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}); it runs on the numpy "
-                      f"reference driver", RuntimeWarning, stacklevel=4)
+        reason = " ".join(str(error).split())[:300]
+        warnings.warn(f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}: {reason}); it runs on the "
+                      f"numpy reference driver", RuntimeWarning, stacklevel=4)
         return ()
     return kernels
 
