@@ -24,15 +24,19 @@ import numpy as np
 from mech_envs.fast import numba
 
 
-def formula(function):
+def formula(function=None, *, inline: bool = True):
     """``function`` itself, registered with numba (where installed) so that compiled callers inline
-    it; it stays a plain Python function for the numpy path."""
+    it; it stays a plain Python function for the numpy path.  ``@formula(inline=False)``: compiled
+    callers call it, compiled once, instead of inlining it — for a long formula used by several
+    others in one step, where inlining it into each multiplies the kernel's compile time."""
+    if function is None:
+        return functools.partial(formula, inline=inline)
     if numba is not None:
         @functools.wraps(function)
         def typer(*args, **kwargs):
             return function
 
-        numba.extending.overload(function, inline="always")(typer)
+        numba.extending.overload(function, inline="always" if inline else "never", jit_options={"error_model": "numpy"})(typer)
     return function
 
 
