@@ -42,13 +42,22 @@ from mech_envs import fast  # noqa: E402
 ANCHOR = "CartPole-v1"
 # for scale, not a target: Gymnasium's own RK4 env (one numpy RK4 step per env step), timed like ours
 REFERENCE = "Acrobot-v1"
-# the issue's vector targets, as a fraction of CartPole's vector env at N = 4096
-VECTOR_TARGET = {"ThreeBody": 0.03}
+# the issues' targets, as fractions of CartPole's: single env through gym.make, vector env at N = 4096
+VECTOR_TARGET = {"ThreeBody": 0.03, "examples/": 0.05}
 VECTOR_TARGET_DEFAULT = 0.10
+SINGLE_TARGET = {"examples/": 0.5}
+SINGLE_TARGET_DEFAULT = 0.7
+# users' own systems from T and V (examples/, registered on import), measured beside the built-ins
+USER_SYSTEMS = {"examples/DoublePendulum-v0": "examples.double_pendulum", "examples/AcrobotFromTV-v0": "examples.acrobot",
+                "examples/DoublePendulumOnCart-v0": "examples.double_pendulum_on_cart"}
 
 
 def vector_target(env_id: str) -> float:
     return next((v for k, v in VECTOR_TARGET.items() if k in env_id), VECTOR_TARGET_DEFAULT)
+
+
+def single_target(env_id: str) -> float:
+    return next((v for k, v in SINGLE_TARGET.items() if k in env_id), SINGLE_TARGET_DEFAULT)
 
 
 def machine() -> str:
@@ -126,12 +135,16 @@ def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
 
 
 COMPILE_SCRIPT = """
-import sys, time
+import importlib, sys, time
 start = time.perf_counter()
 import gymnasium as gym, numpy as np, mech_envs
 imported = time.perf_counter()
 out = [imported - start]
-for env_id in sys.argv[1:]:
+modules = dict(arg.split("=", 1) for arg in sys.argv[1:] if "=" in arg)
+for env_id in (arg for arg in sys.argv[1:] if "=" not in arg):
+    t = time.perf_counter()
+    if env_id in modules:  # a user's system: its model's derivation (or the cached formulas) counts too
+        importlib.import_module(modules[env_id])
     env = gym.make(env_id)
     t = time.perf_counter()
     env.reset(seed=0)  # the first reset and step compile, or load, the kernels they need
@@ -144,9 +157,10 @@ print(*out)
 def compile_times(ids) -> list[tuple[str, float, float]]:
     """First reset and step per id in a fresh process: compiling into an empty cache, then loading it."""
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache}
-        runs = [[float(v) for v in subprocess.run([sys.executable, "-c", COMPILE_SCRIPT, *ids], capture_output=True, text=True,
-                                                  check=True, env=env).stdout.split()] for _ in range(2)]
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache, "MECH_ENVS_CACHE": cache}
+        modules = [f"{env_id}={USER_SYSTEMS[env_id]}" for env_id in ids if env_id in USER_SYSTEMS]
+        runs = [[float(v) for v in subprocess.run([sys.executable, "-c", COMPILE_SCRIPT, *ids, *modules], capture_output=True, text=True,
+                                                  check=True, env=env, cwd=ROOT).stdout.split()] for _ in range(2)]
     return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
 
 
@@ -195,16 +209,19 @@ def ppo_rates(env_id: str, n_envs: int = 8, steps: int = 8192) -> list[tuple[str
 
 def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     """µs of the parts of one single-env step (each part timed alone, warm): what the compiled step
-    costs, and for comparison the same step through the task hooks (over the same compiled physics)."""
+    costs, and for comparison the same step on the numpy reference driver (over the same compiled physics)."""
     env = gym.make(env_id)
     env.reset(seed=0)
     task = env.unwrapped
     state, action = task.state, np.zeros(task.action_dim)
     control = task.physical_control(action, state)
     compiled = task._compiled
-    hooks = gym.make(env_id).unwrapped
-    hooks.compiled_step = lambda: None  # this instance runs the hooks
-    hooks.reset(seed=0)
+    reference = gym.make(env_id).unwrapped
+    fast.ENABLED = False  # this instance's episode runs on the numpy reference driver (over the fast physics)
+    try:
+        reference.reset(seed=0)
+    finally:
+        fast.ENABLED = True
     parts = {
         "physics alone, fast path": lambda: task.system.integrate(state, control, task.dt, task.substeps),
         "physics alone, numpy reference": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
@@ -217,11 +234,11 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
         parts["its numbers as the step's values and info dict"] = lambda: layout.single(numbers)
     parts["MechEnv.step"] = lambda: task.step(action)
     parts["MechEnv.reset"] = lambda: task.reset()
-    parts["MechEnv.step through the hooks"] = lambda: hooks.step(action)
+    parts["MechEnv.step on the numpy reference driver"] = lambda: reference.step(action)
     out = {}
     for name, f in parts.items():
         f()
-        n = max(number // 20, 20) if "reference" in name or "hooks" in name else number
+        n = max(number // 20, 20) if "reference" in name else number
         out[name] = min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6  # min: the least disturbed run
     wrapped = lambda: env.step(action)  # noqa: E731
     wrapped()
@@ -241,11 +258,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=0.6, help="length of one timed run")
-    parser.add_argument("--ids", nargs="*", default=list(mech_envs.ENV_IDS))
+    parser.add_argument("--ids", nargs="*", default=list(mech_envs.ENV_IDS) + list(USER_SYSTEMS),
+                        help="ids to measure (default: every registered id, then the users' systems of examples/)")
     parser.add_argument("--memory-envs", type=int, default=65_536)
     parser.add_argument("--quick", action="store_true", help="2 repeats of 0.15 s, no memory or compile runs")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file")
     args = parser.parse_args(argv)
+    for env_id in args.ids:
+        if env_id in USER_SYSTEMS:
+            __import__(USER_SYSTEMS[env_id])  # registers the id
     if args.quick:
         args.repeats, args.seconds = 2, 0.15
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
@@ -301,7 +322,7 @@ def main(argv=None) -> int:
         lines.append(f"| {env_id} | " + " | ".join(cells) + f" | {vs_sync[env_id]:.0f} |")
     table = "\n".join(lines)
 
-    targets = ["| id | single ≥ 0.7 × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
+    targets = ["| id | single ≥ target × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
                "|---|---|---|---|---|"]
     mem_lines = []
     mem = {}
@@ -314,7 +335,8 @@ def main(argv=None) -> int:
         single, vector = rmed[(env_id, "single", None)], rmed[(env_id, "vector", 4096)]
         t = vector_target(env_id)
         memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
-        targets.append(f"| {env_id} | {'yes' if single >= 0.7 else 'NO'} ({single:.3f}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
+        ts = single_target(env_id)
+        targets.append(f"| {env_id} | {'yes' if single >= ts else 'NO'} ({single:.3f} vs {ts}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
                        f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
     physics = {env_id: physics_rates(env_id) for env_id in args.ids}
     physics_lines = ["| id | fast path | numpy reference | speed-up | whole vector env step (from the table above) |", "|---|---|---|---|---|"]
@@ -346,7 +368,7 @@ def main(argv=None) -> int:
               "", f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
               "one core (no threads).",
               "", "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
-              "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).", "", table, "", "Targets of issue 5:", "",
+              "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).", "", table, "", "Targets (the built-ins: single ≥ 0.7, vector ≥ 0.10 (three-body 0.03); users' systems from T and V: single ≥ 0.5, vector ≥ 0.05):", "",
               "\n".join(targets)]
     if mem_lines:
         report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
@@ -355,9 +377,9 @@ def main(argv=None) -> int:
     report += ["", "The physics alone at N = 4096 (one control step of every row: `System.integrate` on the fast path, "
                "`System.integrate_reference` in numpy; rows/s), against the whole vector env step:", "", "\n".join(physics_lines)]
     report += ["", "Where a single-env step goes (µs, each part timed alone, the fastest of 5 runs).  `MechEnv.step` is the compiled "
-               "step kernel (control, the fast path's physics, reward, memory, termination, invariants, observation: "
-               "`mech_envs/envs/*_fast.py`) plus turning its numbers into the step's values and info dict; `MechEnv.reset` is "
-               "the draws plus the compiled start; the last rows are the same step through the task hooks (their reference) and "
+               "driver's kernel (control, the fast path's physics, reward, memory, termination, invariants, observation: the task's "
+               "formulas, `mech_envs/envs/task.py`) plus turning its numbers into the step's values and info dict; `MechEnv.reset` is "
+               "the draws plus the compiled start; the last rows are the same step on the numpy reference driver and "
                f"Gymnasium's wrappers.  For scale, CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs "
                "through gym.make:", "", "\n".join(breakdown_lines)]
     if sb3_lines:
