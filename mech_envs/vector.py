@@ -1,12 +1,9 @@
-"""Natively batched vector envs for every mech_envs id, generic over the :class:`MechEnv` task hooks.
+"""Natively batched vector envs for every mech_envs id, generic over the task layer.
 
-One task instance is built with the env's keyword arguments.  Its compiled step and start
-(:meth:`MechEnv.compiled_step`) run on all ``(B, n)`` rows at once — the very kernels the single env
-runs on one row — or, without them, its batched hooks (``control``, ``reward``, ``update_memory``,
-``is_terminal``, ``observe``, ``task_info``) and its system's ``integrate`` through
-:meth:`MechEnv.transition` and :meth:`MechEnv.batched_info`.  No equation or reward exists a second
-time here: this module only keeps the per-row episode bookkeeping (state, memory, invariants at
-reset, step counter, random generator).
+One task instance is built with the env's keyword arguments.  Its driver (:mod:`mech_envs.envs.task`:
+compiled, or the numpy reference) runs on all ``(B, n)`` rows at once — the very kernels the single
+env runs on one row.  No equation or reward exists a second time here: this module only keeps the
+per-row episode bookkeeping (state, memory, invariants at reset, step counter, random generator).
 
 :class:`BatchedEpisodes` is that bookkeeping, shared by :class:`MechVectorEnv` (Gymnasium,
 next-step autoreset) and :class:`mech_envs.sb3.MechSB3VecEnv` (SB3, same-step autoreset).
@@ -32,7 +29,6 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.envs.base import MechEnv
 
@@ -132,11 +128,8 @@ class BatchedEpisodes:
             if everything:  # a refused reset leaves the episodes as they were
                 self.compiled, task._compiled, self._output = previous
             raise
-        if self.compiled is not None:
-            self._begin_rows(rows, new, parameters, everything)
-            self.started = True
-        else:
-            self._hook_reset_rows(rows, new, parameters, everything)
+        self._begin_rows(rows, new, parameters, everything)
+        self.started = True
         self.elapsed[rows] = 0
         self._fresh[rows] = True
 
@@ -157,29 +150,12 @@ class BatchedEpisodes:
         else:
             self.states[rows], self._packed_memory[rows], self._packed_start[rows], self._begun[:, rows] = new, memory, start, out
 
-    def _hook_reset_rows(self, rows, new, parameters, everything):
-        """The hooks' start of ``rows``: their memory and invariants."""
-        task = self.task
-        memory, invariants = {**parameters, **task.initial_memory(new)}, task.invariants(new)
-        if everything or not self.started:
-            self.states = new
-            self.memory = {k: self._rows(v, copy=True) for k, v in memory.items()}
-            self.start_invariants = {k: self._rows(v, copy=True) for k, v in invariants.items()}
-            self.started = True
-        else:
-            self.states[rows] = new
-            self.memory = {k: v.copy() for k, v in self.memory.items()}
-            for k, v in memory.items():
-                self.memory[k][rows] = v
-            for k, v in invariants.items():
-                self.start_invariants[k][rows] = v
-
     def task_changed(self) -> None:
-        """Read the task's parameters anew (after ``set_attr``): the compiled step takes them as numbers."""
+        """Read the task's parameters anew (after ``set_attr``): the driver takes them as numbers."""
         if self.compiled is not None:
             compiled = self.task.episode_step()
-            if compiled is None or compiled.layout is not self.compiled.layout:
-                raise RuntimeError("the task no longer has the compiled step it started with: reset every sub-env")
+            if compiled.layout is not self.compiled.layout:
+                raise RuntimeError("the task no longer has the layout it started with: reset every sub-env")
             self.compiled = self.task._compiled = compiled
 
     # ----- step ----------------------------------------------------------------------------
@@ -198,16 +174,13 @@ class BatchedEpisodes:
         truncated, numerical_error, terms)``; the states and memory are updated in place."""
         if not self.started:
             raise RuntimeError("call reset() before step()")
-        if self.compiled is not None:
-            reward, terminated, bad, terms = self._step_compiled(actions)
-        else:
-            self.states, self.memory, reward, terminated, bad, terms = self.task.transition(self.states, self.memory, actions)
+        reward, terminated, bad, terms = self._step_compiled(actions)
         self.elapsed += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self.elapsed >= self.max_episode_steps
-        return self._rows(reward).astype(np.float64), self._rows(terminated).astype(bool), truncated, self._rows(bad).astype(bool), terms
+        return reward.astype(np.float64), terminated, truncated, bad, terms
 
     def _step_compiled(self, actions: np.ndarray):
         compiled = self.compiled
@@ -219,10 +192,7 @@ class BatchedEpisodes:
         return reward, terminated, bad, terms
 
     def observations(self) -> np.ndarray:
-        """The observations of every row: the latest compiled step's, and for rows reset since, their start's."""
-        if self.compiled is None:
-            self.task.use_episode(self.memory)
-            return self.task._observation(self.states)
+        """The observations of every row: the latest step's, and for rows reset since, their start's."""
         layout = self.compiled.layout
         if self._output is None:  # every row has only begun
             return np.ascontiguousarray(self._begun[layout.observation_rows].T, dtype=np.float32)
@@ -247,13 +217,11 @@ class BatchedEpisodes:
         return out
 
     def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """:meth:`MechEnv.batched_info` of every row (or of ``rows``), values with the batch axis first.
+        """The info of every row (or of ``rows``), as the single env reports it, values with the batch axis first.
 
-        With a compiled step: for the latest step's ``terms``, the step's info, and for rows reset
-        since, their start's; for a reset's (no terms), the start's of the rows that were reset and
-        the hooks' of any other."""
-        if self.compiled is None:
-            return self._hook_info(terms, terminated, numerical_error, rows)
+        For the latest step's ``terms``, the step's info, and for rows reset since, their start's; for
+        a reset's (no terms), the start's of the rows that were reset and the driver's ``report`` of
+        any other."""
         if rows is None and self._output is not None and terms is self._output[0]:  # after that step
             info = {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **self._output[1]}
             fresh = np.flatnonzero(self._fresh)
@@ -264,8 +232,7 @@ class BatchedEpisodes:
             return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()},
                     **self.compiled.layout.batched(self._begun[:, rows])[4]}
         # some rows stepped since their start (a partial reset): their info now, as a reset reports it
-        info = self._reported(terms, numerical_error, rows) if self.compiled.report is not None else \
-            self.compiled.layout.typed(self._hook_info(terms, terminated, numerical_error, rows))
+        info = self._reported(terms, numerical_error, rows)
         positions = np.flatnonzero(fresh_rows)
         return self._with_starts(info, positions, rows[positions])
 
@@ -283,23 +250,6 @@ class BatchedEpisodes:
                 info[k] = info[k].copy()
                 info[k][positions] = v
         return info
-
-    def _hook_info(self, terms, terminated, numerical_error, rows):
-        if rows is None:
-            info = self.task.batched_info(self.states, self.memory, self.start_invariants, terms, terminated, numerical_error)
-            return {k: self._rows(v) for k, v in info.items()}
-        memory = {k: v[rows] for k, v in self.memory.items()}
-        start = {k: v[rows] for k, v in self.start_invariants.items()}
-        info = self.task.batched_info(self.states[rows], memory, start, terms, terminated, numerical_error)
-        return {k: self._rows(v, n=rows.size) for k, v in info.items()}
-
-    def _rows(self, value, copy: bool = False, n: int | None = None) -> np.ndarray:
-        """A hook's value as an array with the batch axis (of ``n`` rows, default all) first."""
-        n = self.num_envs if n is None else n
-        value = np.asarray(value)
-        if value.shape[:1] != (n,):
-            value = np.broadcast_to(value, (n,) + value.shape)
-        return np.array(value) if copy else value
 
 
 class MechVectorEnv(VectorEnv):

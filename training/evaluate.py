@@ -85,7 +85,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, i
     total, impulse, steps, done = 0.0, 0.0, 0, False
     while not done:
         action = np.asarray(policy(obs), dtype=np.float32)
-        impulse += float(np.linalg.norm(task.physical_control(task.check_action(action), task.state))) * task.dt
+        impulse += float(np.linalg.norm(task.physical_control(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0), task.state))) * task.dt
         obs, reward, terminated, truncated, info = env.step(action)
         total, steps, done = total + reward, steps + 1, terminated or truncated
         observations.append(obs)

@@ -1,18 +1,8 @@
-"""A task's whole control step and reset as compiled calls: the fast path of the task layer.
+"""The contract between a task's drivers and the envs that run them: packed arrays in, packed rows out.
 
-Why: with the physics compiled (:mod:`mech_envs.fast`), a single env's step was still 60-270 µs
-and a reset 75-310 µs, of which the RK4 substeps were 5-7 µs; the rest was numpy's per-call
-overhead in the task hooks (``control``, ``reward``, ``is_terminal``, ``observe``, ``task_info``,
-the invariants and their drift: dozens of small-array calls), against ~6 µs for CartPole's whole
-step.  A task with a compiled step runs each step, and each reset after its random draws, in one
-numba call, for one env or a batch (BENCHMARKS.md: 4-6 µs a step, ~20 µs a reset).
-
-The numpy hooks stay the reference implementation: tests/test_fast.py runs every id's single and
-vector envs through both paths with the same seeds and actions and holds observations, rewards,
-flags and every info value to 1e-12.  Without numba (or with ``MECH_ENVS_FAST=0``) the hooks run.
-
-A task provides :meth:`MechEnv.compiled_step`: a :class:`CompiledStep` of two kernels, its
-parameters as one float64 vector (read when an episode starts), and its :class:`Layout`.
+A driver (:mod:`mech_envs.envs.task`: the compiled one or the numpy reference) is a
+:class:`CompiledStep`: kernels over float64 arrays, the task's parameter record, and the
+:class:`Layout` of their output.  The single env runs them on one row, the vector envs on all.
 
 ``step(states, memory, start, actions, parameters, out) -> int``:
 
@@ -21,15 +11,17 @@ parameters as one float64 vector (read when an episode starts), and its :class:`
   packed as :attr:`Layout.start` (name, width) says; ``actions`` (B, m) unclipped.
 * If any action is not finite it returns the number of such rows and changes nothing.
 * Otherwise it clips the actions to [-1, 1], steps ``states`` and ``memory`` in place — a row whose
-  step is numerically bad keeps both, as :meth:`MechEnv.transition` does — and writes ``out``
-  (j, B): row 0 the reward (0 on a bad row), 1 terminated, 2 numerical_error, then the reward terms
-  (:attr:`Layout.terms`), then the info entries (:attr:`Layout.info`: name, width, type, in the
-  order :meth:`MechEnv.batched_info` gives them), then the observation, clipped to the observation
-  space (cast to float32 by the caller).  It returns 0.
+  step is numerically bad keeps both — and writes ``out`` (j, B): row 0 the reward (0 on a bad
+  row), 1 terminated, 2 numerical_error, then the reward terms (:attr:`Layout.terms`), then the info
+  entries (:attr:`Layout.info`: name, width, type: the invariants, their drifts, the task's), then
+  the observation, clipped to the observation space (cast to float32 by the caller).  It returns 0.
 
 ``begin(states, memory, start, parameters, out)``: rows at the start of an episode, their episode
-parameters already in ``memory``; it fills the rest of ``memory`` (:meth:`MechEnv.initial_memory`),
-``start`` (:meth:`MechEnv.invariants`) and ``out`` as a reset reports it (reward, flags and terms 0).
+parameters already in ``memory``; it fills the rest of ``memory``, ``start`` (the invariants) and
+``out`` as a reset reports it (reward, flags and terms 0).  ``report(states, memory, start,
+parameters, out)``: the same report of rows that do not start (a partial reset's other rows).
+``build(draws, parameters) -> states``: initial states from their random draws, where the task
+builds them by a formula.
 
 The memory is packed as float64 for the kernels; a task's memory of bools or counts is kept as
 their float values (exact), and the info entries name the type each value is reported as.
@@ -37,12 +29,9 @@ their float values (exact), and the info entries name the type each value is rep
 
 from __future__ import annotations
 
-import math
 import operator
 
 import numpy as np
-
-from mech_envs.fast import inline
 
 _KINDS = {float: float, bool: bool, int: int}
 
@@ -90,14 +79,6 @@ class Layout:
         """Views of the packed invariants (..., s) by name: (...,) or (..., width)."""
         return {name: packed[..., c] if width == 1 else packed[..., c:c + width] for name, c, width in self._start_columns}
 
-    def typed(self, info: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Info from the hooks over packed (float) memory, with each entry of :attr:`info` as the type
-        it names (the hooks pass a memory bool or count through as the memory holds it)."""
-        for name, _, width, kind in self._info_rows:
-            if kind is not float and name in info:
-                info[name] = np.asarray(info[name]).astype(np.int64 if kind is int else bool)
-        return info
-
     # ----- reading a kernel's output ----------------------------------------------------------
     def single(self, out: np.ndarray, reset: bool = False):
         """``(observation, reward, terminated, info)`` of a one-row output (j, 1), as MechEnv.step (or,
@@ -134,84 +115,8 @@ class Layout:
 
 
 class CompiledStep:
-    """A task's compiled kernels with its parameters: ``step`` and ``begin`` (module docstring)."""
+    """A driver: its kernels (module docstring) and the task's parameter record."""
 
     def __init__(self, step, begin, parameters, layout: Layout, build=None, report=None):
         self.step, self.begin, self.layout, self.build, self.report = step, begin, layout, build, report
         self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)
-
-
-# ----- pieces every kernel uses (compiled into it) ----------------------------------------------
-@inline
-def nonfinite_rows(actions) -> int:
-    """How many rows of ``actions`` (B, m) hold a NaN or inf."""
-    count = 0
-    for r in range(actions.shape[0]):
-        for j in range(actions.shape[1]):
-            if not math.isfinite(actions[r, j]):
-                count += 1
-                break
-    return count
-
-
-@inline
-def clipped(actions):
-    """The actions (B, m) clipped to [-1, 1], as columns (m, B)."""
-    a = np.empty((actions.shape[1], actions.shape[0]))
-    for r in range(actions.shape[0]):
-        for j in range(actions.shape[1]):
-            a[j, r] = clip(actions[r, j], -1.0, 1.0)
-    return a
-
-
-@inline
-def columns(states, actions):
-    """The states (B, n) as columns (n, B), the clipped actions (B, m) as columns (m, B)."""
-    x = np.empty((states.shape[1], states.shape[0]))
-    for r in range(states.shape[0]):
-        for j in range(states.shape[1]):
-            x[j, r] = states[r, j]
-    return x, clipped(actions)
-
-
-@inline
-def finite_column(x, r) -> bool:
-    """Whether column ``r`` of ``x`` (n, B) is finite (``arrays.all_finite`` of that state)."""
-    finite = True
-    for j in range(x.shape[0]):
-        finite = finite and math.isfinite(x[j, r])
-    return finite
-
-
-@inline
-def accept_column(states, x, r, bad):
-    """Row ``r`` of ``states`` becomes column ``r`` of the stepped ``x`` unless the step was bad."""
-    if not bad:
-        for j in range(x.shape[0]):
-            states[r, j] = x[j, r]
-
-
-@inline
-def no_reward(out, r, terms):
-    """A start's reward, flags and reward terms: all 0."""
-    for j in range(3 + terms):
-        out[j, r] = 0.0
-
-
-@inline
-def clip(x, low, high):
-    """``x`` clipped to [low, high] (numpy's ``clip`` for a finite x)."""
-    return min(max(x, low), high)
-
-
-@inline
-def drift(now, start):
-    """:func:`~mech_envs.systems.base.relative_drift` of a scalar invariant."""
-    return abs(now - start) / max(abs(start), 1e-12)
-
-
-@inline
-def drift3(n1, n2, n3, s1, s2, s3):
-    """:func:`~mech_envs.systems.base.relative_drift` of a vector invariant (Euclidean norms)."""
-    d1, d2, d3 = n1 - s1, n2 - s2, n3 - s3
-    return abs(math.sqrt((d1 * d1 + d2 * d2) + d3 * d3)) / max(abs(math.sqrt((s1 * s1 + s2 * s2) + s3 * s3)), 1e-12)
