@@ -25,8 +25,8 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import timeit
 import time
+import timeit
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -41,8 +41,8 @@ Example (the notes' spherical pendulum, θ = 0 upright)::
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from functools import cached_property
-from typing import Iterable, Mapping
 
 import numpy as np
 import sympy as sp
@@ -371,7 +371,7 @@ class LagrangianModel:
             lines += codegen.straight_line([("stop", slots(condition))]) + ["    return stop"]
         return codegen.HEADER.format(what="LagrangianModel.generated", key=key) + "\n\n" + "\n".join(lines) + "\n"
 
-    def to_system(self, parameters: Mapping | None = None, actuated: Iterable | None = None, form: str = "lagrangian") -> "LagrangianSystem":
+    def to_system(self, parameters: Mapping | None = None, actuated: Iterable | None = None, form: str = "lagrangian") -> LagrangianSystem:
         """A lambdified :class:`~mech_envs.systems.base.System` with numeric ``parameters``.
         Args:
             parameters: ``{symbol: value}`` for every parameter symbol of T and V.

@@ -17,7 +17,8 @@ float32 rewards, one info dict per sub-env, seeds from :meth:`seed` applied at t
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np

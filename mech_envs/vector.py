@@ -20,7 +20,8 @@ next-step autoreset) and :class:`mech_envs.sb3.MechSB3VecEnv` (SB3, same-step au
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np

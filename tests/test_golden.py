@@ -5,8 +5,8 @@ range) recorded on main by tests/golden/record.py; a deliberate change of a v0 t
 reward is a new version (-v1), never a new recording.
 """
 
-import sys
 import pathlib
+import sys
 
 import numpy as np
 import pytest

@@ -167,7 +167,7 @@ def test_compiled_vector_env_matches_the_reference_driver(env_id, monkeypatch):
 
 
 # ----- a subclass that overrides a formula ------------------------------------------------------------
-from mech_envs.envs.sliding_wedge import A, M, P, T, X, SlidingWedgeEnv  # noqa: E402
+from mech_envs.envs.sliding_wedge import A, M, P, SlidingWedgeEnv, T, X  # noqa: E402
 
 
 class SteeperWedge(SlidingWedgeEnv):
@@ -285,7 +285,8 @@ def test_the_kernels_are_keyed_on_every_module_they_compile_in():
     them compiles anew rather than loading a stale kernel."""
     from mech_envs import formula as formula_module
     from mech_envs.envs import sliding_wedge
-    from mech_envs.systems import lagrangian_family_fast, sliding_wedge as wedge_system
+    from mech_envs.systems import lagrangian_family_fast
+    from mech_envs.systems import sliding_wedge as wedge_system
 
     modules = task_layer.source_modules(task_layer._formulas(SlidingWedgeEnv))
     for module in (sliding_wedge, wedge_system, lagrangian_family_fast, task_layer, formula_module):

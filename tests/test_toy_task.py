@@ -3,6 +3,7 @@ on a frictionless track, pushed back to x = 0.  No kernel of its own: its ``rate
 integrated by the driver's RK4, compiled; it runs in the single env, the native vector env and the
 SB3 adapter with no further code."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -11,8 +12,6 @@ from mech_envs.envs.base import MechEnv
 from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields
 from mech_envs.formula import formula
 from mech_envs.systems.base import System
-
-import gymnasium as gym
 
 
 class Track(System):

@@ -81,7 +81,7 @@ def table(results: list[dict]) -> str:
         rows = [r for r in results if r["env"] == env_id]
         algo = rows[0]["algo"]
 
-        def stat(policy, key):
+        def stat(policy, key, rows=rows):
             return np.array([r["results"][policy][key] for r in rows])
 
         trained = stat("trained", "return_mean")

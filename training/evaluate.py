@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-from typing import Callable
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np

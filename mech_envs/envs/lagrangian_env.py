@@ -12,7 +12,7 @@ Needs sympy (``pip install "mech_envs[lagrangian]"``); the registered built-in e
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import gymnasium as gym
 import numpy as np

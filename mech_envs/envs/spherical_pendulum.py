@@ -15,7 +15,13 @@ from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields
 from mech_envs.formula import all_finite, formula
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum
 from mech_envs.systems import lagrangian_family_fast as kernels
-from mech_envs.systems.spherical_pendulum import SphericalPendulum, angular_velocity, constraint_error, energies, tilt
+from mech_envs.systems.spherical_pendulum import (
+    SphericalPendulum,
+    angular_velocity,
+    constraint_error,
+    energies,
+    tilt,
+)
 
 X = state_fields(SphericalPendulum)
 A = fields("tau_x", "tau_y", name="Action")

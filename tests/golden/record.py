@@ -61,7 +61,7 @@ def vector(env_id: str, seed: int) -> dict[str, np.ndarray]:
     rows = {"obs": [obs], "reward": [np.zeros(VECTOR_ENVS)], "terminated": [np.zeros(VECTOR_ENVS, bool)],
             "truncated": [np.zeros(VECTOR_ENVS, bool)]}
     infos = [info]
-    for t, a in enumerate(actions):
+    for a in actions:
         obs, reward, terminated, truncated, info = envs.step(np.broadcast_to(a, (VECTOR_ENVS, a.size)) * (1 - 0.2 * np.arange(VECTOR_ENVS))[:, None])
         for key, value in (("obs", obs), ("reward", reward), ("terminated", terminated), ("truncated", truncated)):
             rows[key].append(value)
