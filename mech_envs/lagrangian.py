@@ -115,8 +115,22 @@ class LagrangianModel:
         velocities = set(self._qd.values())
         if any(velocities & set(entry.free_symbols) for entry in mass):
             raise ValueError("T must be at most quadratic in the velocities (its Hessian in q' depends on q')")
-        if sp.simplify(mass.det()) == 0:
+        if self._identically_singular(mass):
             raise ValueError("the mass matrix ∂²T/∂q'∂q' of the free coordinates is singular: T misses a coordinate's velocity")
+
+    @staticmethod
+    def _identically_singular(mass: sp.Matrix) -> bool:
+        """Whether det M vanishes everywhere: M evaluated at random points (coordinates, parameters and
+        time uniform in [0.3, 1.7]), then, only if every point is singular, simplified symbolically
+        (``simplify(det M)`` of a 3-link system took ~1.5 s, this ~10 ms)."""
+        symbols = sorted(mass.free_symbols, key=str)
+        rng = np.random.default_rng(0)
+        function = sp.lambdify(symbols, mass, "numpy")
+        for _ in range(3):
+            value = np.asarray(function(*rng.uniform(0.3, 1.7, len(symbols))), dtype=np.float64)
+            if abs(np.linalg.det(value)) > 1e-9 * max(1.0, float(np.abs(value).max())) ** value.shape[0]:
+                return False
+        return sp.simplify(mass.det()) == 0
 
     # ----- symbols <-> functions ------------------------------------------------------------
     def _to_symbols(self, expr: sp.Expr) -> sp.Expr:
@@ -466,16 +480,22 @@ class LagrangianSystem(System):
         second = [f"p_{n}" if (self.form == "hamiltonian") else f"{n}_dot" for n in names]
         self.state_labels = tuple(names + second + (["t"] if self.time_dependent else []))
         self.control_labels = tuple([f"Q_{q.func.__name__}" for q in self.actuated] + [f"{q.func.__name__}_ddot" for q in model.driven])
-        q_sym = [model._q[q] for q in model.coordinates]
-        qd_sym = [model._qd[q] for q in model.coordinates]
-        subs = self.parameters
-        lam = lambda args, exprs: sp.lambdify(args, [sp.sympify(e).subs(subs) for e in exprs], "numpy", cse=True)  # noqa: E731
         n, nf = len(model.coordinates), len(model.free)
         self._n, self._nf = n, nf
         self._free_index = [model.coordinates.index(q) for q in model.free]
         self._driven_index = [model.coordinates.index(q) for q in model.driven]
         self._actuated_index = [model.free.index(q) for q in self.actuated]
+        self._lambdified = False  # the numpy functions are made on first use (a registered env needs none)
 
+    def _lambdify(self) -> None:
+        """The model's expressions as numpy functions (sympy's lambdify): the reference path."""
+        if self._lambdified:
+            return
+        model, t = self.model, self.model.time
+        q_sym = [model._q[q] for q in model.coordinates]
+        qd_sym = [model._qd[q] for q in model.coordinates]
+        subs = self.parameters
+        lam = lambda args, exprs: sp.lambdify(args, [sp.sympify(e).subs(subs) for e in exprs], "numpy", cse=True)  # noqa: E731
         if self.form == "lagrangian":
             args = q_sym + qd_sym + [t]
             m_ff, m_fd, b = model._lagrange_terms
@@ -500,6 +520,7 @@ class LagrangianSystem(System):
         if self.form == "lagrangian" and model.jacobi_integral_conserved:
             if sp.simplify(jacobi - model._to_symbols(model.T + model.V)) != 0:
                 self._jacobi = lam(args, [jacobi])
+        self._lambdified = True
 
     # ----- helpers ------------------------------------------------------------------------------
     def _columns(self, state: np.ndarray) -> list:
@@ -509,6 +530,7 @@ class LagrangianSystem(System):
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``(q', q'', [1])`` (or ``(q', p', [1])``) of shape (..., n) for controls (..., m)."""
+        self._lambdify()
         state = np.asarray(state, dtype=np.float64)
         control = np.asarray(control, dtype=np.float64)
         batch = state.shape[:-1]
@@ -541,17 +563,20 @@ class LagrangianSystem(System):
 
     def mass_matrix(self, state: np.ndarray) -> np.ndarray:
         """``M_ff = ∂²L/∂q_f'∂q_f'`` of the free coordinates at state(s) (..., n) -> (..., nf, nf) (Lagrangian form)."""
+        self._lambdify()
         state = np.asarray(state, dtype=np.float64)
         batch = state.shape[:-1]
         return _batched(self._mass(*self._columns(state)), batch).reshape(batch + (self._nf, self._nf))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """T + V (J) in the Lagrangian form; H in the Hamiltonian form (the same for natural systems)."""
+        self._lambdify()
         state = np.asarray(state, dtype=np.float64)
         f = self._energy if self.form == "lagrangian" else self._energy_h
         return _batched(f(*self._columns(state)), state.shape[:-1])[..., 0]
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        self._lambdify()
         state = np.asarray(state, dtype=np.float64)
         cols, batch = self._columns(state), state.shape[:-1]
         out = {"energy": self.energy(state)}

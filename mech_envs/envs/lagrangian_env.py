@@ -19,6 +19,7 @@ import numpy as np
 import sympy as sp
 
 from mech_envs import validation
+from mech_envs.envs import task as task_layer
 from mech_envs.envs.base import MechEnv
 from mech_envs.envs.task import Argument, TaskLayout, fields
 from mech_envs.formula import formula, where
@@ -192,18 +193,20 @@ class LagrangianEnv(MechEnv):
         self.initial_noise = _per_component("initial_noise", self.initial_noise, 2 * n)
         if np.any(self.initial_noise < 0):
             raise ValueError(f"initial_noise must be >= 0, got {self.initial_noise}")
-        centre = np.r_[self.initial_state, 0.0] if system.time_dependent else self.initial_state
-        mass = system.mass_matrix(centre)
-        if not np.all(np.isfinite(mass)) or abs(np.linalg.det(mass)) <= 1e-12 * max(1.0, float(np.abs(mass).max())) ** mass.shape[0]:
-            raise ValueError(f"the mass matrix ∂²T/∂q'∂q' is singular at the start state {self.initial_state.tolist()} "
-                             f"(det {np.linalg.det(mass):.3g}): the coordinates are singular there (a pole of spherical "
-                             "coordinates, say); move initial_state or choose other coordinates")
         directions = self.zero_direction if isinstance(self.zero_direction, Mapping) else {q: self.zero_direction for q in model.coordinates}
         for q, direction in directions.items():
             if direction not in ZERO_DIRECTIONS:
                 raise ValueError(f"zero_direction must be one of {list(ZERO_DIRECTIONS)}, got {direction!r} for {q!r}")
         self._zero_angles = np.array([ZERO_DIRECTIONS[directions.get(q, "down")] for q in model.coordinates])
         self.observation_space = gym.spaces.Box(-self.obs_bound, self.obs_bound, (self.layout.observation._size,), dtype=np.float32)
+        centre = np.r_[self.initial_state, 0.0]  # the time slot, whether or not the model has one
+        rates = np.empty(len(centre))
+        with np.errstate(all="ignore"):  # a singular mass matrix divides by zero
+            type(self).rates(centre, np.zeros(system.control_dim), task_layer.pack_record(self), rates)
+        if not np.all(np.isfinite(rates[: 2 * n])):
+            raise ValueError(f"the mass matrix ∂²T/∂q'∂q' is singular at the start state {self.initial_state.tolist()} (the "
+                             "accelerations there are not finite): the coordinates are singular there (a pole of spherical "
+                             "coordinates, say); move initial_state or choose other coordinates")
         if self.spec is None:  # an env built directly: a spec that rebuilds it (env checkers make a second one)
             given = {k: v for k, v in self._given.items() if k != "render_mode"}
             self.spec = gym.envs.registration.EnvSpec(f"mech_envs/Lagrangian-{type(self).key}-v1", entry_point=ENTRY_POINT,
