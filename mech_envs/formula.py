@@ -24,11 +24,14 @@ import numpy as np
 from mech_envs.fast import numba
 
 
-def formula(function=None, *, inline: bool = True):
-    """``function`` itself, registered with numba (where installed) so that compiled callers inline
-    it; it stays a plain Python function for the numpy path.  ``@formula(inline=False)``: compiled
-    callers call it, compiled once, instead of inlining it — for a long formula used by several
-    others in one step, where inlining it into each multiplies the kernel's compile time."""
+def formula(function=None, *, inline: bool = False):
+    """``function`` itself, registered with numba (where installed) so that compiled callers can call
+    it; it stays a plain Python function for the numpy path.  numba compiles it once per signature
+    and calls it, and LLVM inlines it where that pays (measured: the same speed per step as inlining
+    numba's IR into every caller, at a fraction of the compile time — the rigid-body kernels took
+    21 s to compile with every formula IR-inlined, 6 s without, the three-body ones minutes).
+    ``@formula(inline=True)`` asks numba to inline the IR instead (for a formula that must see its
+    caller's constants, say)."""
     if function is None:
         return functools.partial(formula, inline=inline)
     if numba is not None:
@@ -76,14 +79,14 @@ def get3(record, index):
 
 
 if numba is not None:
-    @numba.extending.overload(where, inline="always")
+    @numba.extending.overload(where, jit_options={"error_model": "numpy"})
     def _where(condition, if_true, if_false):
         def branch(condition, if_true, if_false):
             return if_true if condition else if_false
 
         return branch
 
-    @numba.extending.overload(all_finite, inline="always")
+    @numba.extending.overload(all_finite, jit_options={"error_model": "numpy"})
     def _all_finite(record):
         def loop(record):
             for j in range(record.shape[0]):
@@ -95,3 +98,19 @@ if numba is not None:
 
     for _function in (clip, norm3, put3, get3):
         formula(_function)
+
+
+def routine(function):
+    """A formula that numba compiles once per signature and *calls* (LLVM still inlines it where that
+    pays), instead of inlining its IR into every caller as :func:`formula` does.  For the large ones
+    that several formulas call (the gravitation tasks' conic, synodic frame, Jacobi constant):
+    numba's IR inlining grows superlinearly with the size of the inlined code — the three-body
+    tasks' kernels took 12 minutes to compile with their geometry as formulas, seconds with it as
+    routines — at no measurable cost per step.  The numpy path runs the plain function."""
+    if numba is not None:
+        @functools.wraps(function)
+        def typer(*args, **kwargs):
+            return function
+
+        numba.extending.overload(function, inline="never")(typer)
+    return function
