@@ -11,14 +11,14 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import rotations
-from mech_envs.envs.gravitation import KeplerTransferEnv
-from mech_envs.envs.gravitation import ThreeBodyStationKeepingEnv
-from mech_envs.envs.gravitation import ThreeBodyTransferEnv
+from mech_envs.envs.kepler_transfer import KeplerTransferEnv
+from mech_envs.envs.three_body_station_keeping import ThreeBodyStationKeepingEnv
+from mech_envs.envs.three_body_transfer import ThreeBodyTransferEnv
 from mech_envs.envs.spherical_pendulum import SphericalPendulumEnv
 from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
-from mech_envs.envs.rigid_body import HeavyTopEnv
-from mech_envs.envs.rigid_body import IntermediateAxisEnv
-from mech_envs.envs.rigid_body import NutationDampingEnv
+from mech_envs.envs.heavy_top import HeavyTopEnv
+from mech_envs.envs.intermediate_axis import IntermediateAxisEnv
+from mech_envs.envs.nutation_damping import NutationDampingEnv
 from mech_envs.systems.gravitation import collinear_linearisation, eccentricity_vector, periapsis_distance
 
 

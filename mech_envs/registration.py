@@ -8,14 +8,14 @@ from mech_envs.vector import vector_entry_point
 
 # id -> (entry point, max_episode_steps)
 _ENVS: dict[str, tuple[str, int]] = {
-    "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.rigid_body:IntermediateAxisEnv", 300),
-    "mech_envs/NutationDamping-v0": ("mech_envs.envs.rigid_body:NutationDampingEnv", 300),
-    "mech_envs/HeavyTop-v0": ("mech_envs.envs.rigid_body:HeavyTopEnv", 400),
+    "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.intermediate_axis:IntermediateAxisEnv", 300),
+    "mech_envs/NutationDamping-v0": ("mech_envs.envs.nutation_damping:NutationDampingEnv", 300),
+    "mech_envs/HeavyTop-v0": ("mech_envs.envs.heavy_top:HeavyTopEnv", 400),
     "mech_envs/SlidingWedge-v0": ("mech_envs.envs.sliding_wedge:SlidingWedgeEnv", 200),
     "mech_envs/SphericalPendulum-v0": ("mech_envs.envs.spherical_pendulum:SphericalPendulumEnv", 300),
-    "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.gravitation:KeplerTransferEnv", 500),
-    "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.gravitation:ThreeBodyStationKeepingEnv", 400),
-    "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.gravitation:ThreeBodyTransferEnv", 4000),
+    "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.kepler_transfer:KeplerTransferEnv", 500),
+    "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.three_body_station_keeping:ThreeBodyStationKeepingEnv", 400),
+    "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.three_body_transfer:ThreeBodyTransferEnv", 4000),
 }
 
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)

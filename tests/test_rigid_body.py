@@ -10,7 +10,8 @@ from scipy.integrate import solve_ivp
 import mech_envs  # noqa: F401
 from mech_envs import rotations
 from mech_envs.controllers import classical_controller
-from mech_envs.envs.rigid_body import HeavyTopEnv, euler_quaternion, spin_angle
+from mech_envs.envs.heavy_top import HeavyTopEnv
+from mech_envs.envs.rigid_body_common import euler_quaternion, spin_angle
 from mech_envs.integrators import rk4
 from mech_envs.systems.rigid_body import RigidBody
 

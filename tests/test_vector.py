@@ -1,5 +1,7 @@
 """The batched envs against the single env they batch: mech_envs.vector (Gymnasium) and mech_envs.sb3."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,7 +9,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import mech_envs
 from mech_envs import fast
-import mech_envs.envs.rigid_body
+from mech_envs.envs import intermediate_axis
+from mech_envs.envs.task import fields
+from mech_envs.formula import formula
 from mech_envs.vector import MechVectorEnv
 
 IDS = mech_envs.ENV_IDS
@@ -183,7 +187,7 @@ def test_sb3_attributes_and_methods():
     assert venv.get_attr("action_cost") == [0.5] * 3
     with pytest.raises(ValueError, match="set_attr"):
         venv.set_attr("action_cost", 0.1, indices=[0])
-    assert venv.env_method("observe", np.zeros(7), indices=[0, 2])[1].shape == (3,)
+    assert venv.env_method("physical_control", np.zeros(3), np.r_[1.0, np.zeros(6)], indices=[0, 2])[1].shape == (3,)
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * 3
     assert venv.seed(3) == [3, 4, 5]
     np.testing.assert_array_equal(venv.reset()[1], gym.make("mech_envs/IntermediateAxis-v0").reset(seed=4)[0])
@@ -206,20 +210,35 @@ def test_sb3_algorithms_run_on_the_adapter(algo):
     assert len(model.ep_info_buffer) > 0  # episodes ended, and VecMonitor reported them
 
 
-class _ActionBookkeeping(mech_envs.envs.rigid_body.IntermediateAxisEnv):
+_M = fields(*intermediate_axis.M._fields, "effort", name="Memory")  # the task's memory, then the effort
+_I = fields(*intermediate_axis.I._fields, "effort", name="Info")
+_A = intermediate_axis.A
+_begin, _remember, _info = (intermediate_axis.IntermediateAxisEnv.begin, intermediate_axis.IntermediateAxisEnv.remember,
+                            intermediate_axis.IntermediateAxisEnv.info)
+
+
+class _ActionBookkeeping(intermediate_axis.IntermediateAxisEnv):
     """A task whose memory depends on the actions (as a fuel or Δv budget does)."""
 
-    def initial_memory(self, state):
-        return {**super().initial_memory(state), "effort": np.zeros(state.shape[:-1])}
+    layout = dataclasses.replace(intermediate_axis.IntermediateAxisEnv.layout, memory=_M, info=_I)
 
-    def record_action(self, memory, action):
-        return {**memory, "effort": memory["effort"] + np.abs(action[..., 0])}
+    @staticmethod
+    @formula
+    def begin(x, m, p):
+        _begin(x, m, p)
+        m[_M.effort] = 0.0
 
-    def update_memory(self, memory, state):
-        return {**super().update_memory(memory, state), "effort": memory["effort"]}
+    @staticmethod
+    @formula
+    def remember(x0, x, a, m, p):
+        _remember(x0, x, a, m, p)
+        m[_M.effort] = m[_M.effort] + np.abs(a[_A.tau1])
 
-    def task_info(self, state, memory, terminated):
-        return {**super().task_info(state, memory, terminated), "effort": memory["effort"]}
+    @staticmethod
+    @formula
+    def info(x, m, terminated, p, i):
+        _info(x, m, terminated, p, i)
+        i[_I.effort] = m[_M.effort]
 
 
 def test_action_bookkeeping_is_kept_per_row():

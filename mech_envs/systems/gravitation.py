@@ -19,6 +19,11 @@ presets, the synodic (co-rotating) frame of two primaries, the collinear Lagrang
 linearisation about them (the restricted three-body problem, Szebehely 1967, ch. 4-5).  Everything
 is batched over leading axes and works in Cartesian coordinates, which have no singularity except
 at collisions.
+
+The equations the tasks need as well (the conic through a relative state, the N-body invariants,
+the synodic frame, the Jacobi constant, the elliptic and the circular states) are written once, as
+formulas on components, in :mod:`mech_envs.systems.gravitation_formulas`: the methods here call them
+on arrays, the tasks' compiled driver inlines them.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from mech_envs import fast as fast_path
 from mech_envs import arrays, validation
 from mech_envs.rotations import cross
 from mech_envs.systems import gravitation_fast
+from mech_envs.systems import gravitation_formulas as formulas
 from mech_envs.systems.base import System
 
 GAMMA_SUN_AU_YR = 4.0 * np.pi**2  # G M_sun in AU³/yr²: P² = a³ for a in AU and P in years
@@ -50,9 +56,25 @@ PLANETS: dict[str, tuple[float, float]] = {
 }
 
 
+def nbody_state_labels(n_bodies: int) -> tuple[str, ...]:
+    """The state labels of ``n_bodies`` bodies: ``x1, y1, z1, ..., vx1, vy1, vz1, ...``."""
+    return tuple(f"{c}{i}" for i in range(1, n_bodies + 1) for c in "xyz") + tuple(
+        f"v{c}{i}" for i in range(1, n_bodies + 1) for c in "xyz")
+
+
 def _norm(x: np.ndarray) -> np.ndarray:
     """Euclidean norm over the last axis (numpy's bits, without np.sum's small-axis overhead)."""
     return arrays.norm(x)
+
+
+def _record(state) -> np.ndarray:
+    """A state (..., n) as a record of components (n, ...) (a view), for the formulas."""
+    return np.moveaxis(np.asarray(state, dtype=np.float64), -1, 0)
+
+
+def _stacked(*components) -> np.ndarray:
+    """Components (scalars or arrays of one shape) stacked on a last axis."""
+    return np.stack(np.broadcast_arrays(*components), axis=-1)
 
 
 class NBody(System):
@@ -78,10 +100,9 @@ class NBody(System):
         self.n_bodies = m.size
         self.gravitational_constant = validation.positive("gravitational_constant", gravitational_constant)
         self.gm = self.gravitational_constant * m
-        n = self.n_bodies
-        self.state_labels = tuple(f"{c}{i}" for i in range(1, n + 1) for c in "xyz") + tuple(
-            f"v{c}{i}" for i in range(1, n + 1) for c in "xyz")
-        self._off_diagonal = 1.0 - np.eye(n)
+        self.state_labels = nbody_state_labels(self.n_bodies)
+        self._mass_tuple = tuple(float(x) for x in m)  # the formulas' masses
+        self._off_diagonal = 1.0 - np.eye(self.n_bodies)
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
@@ -137,34 +158,25 @@ class NBody(System):
 
     # ----- invariants ---------------------------------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
-        v = self.velocities(state)
-        return 0.5 * arrays.sum_last(self.masses * arrays.dot(v, v))
+        """``Σ ½ m_i |v_i|²`` (:func:`~mech_envs.systems.gravitation_formulas.kinetic_energy`)."""
+        return np.asarray(formulas.kinetic_energy(_record(state), self._mass_tuple))
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
-        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, summed over the pairs in order (i, j ascending).
-
-        Pair by pair on (..., 3) arrays rather than on the (..., N, N) separations: for the three-body
-        tasks that was ~1.5 ms of every vector step at N = 4096; pairs with a massless body do not
-        interact and are skipped.
-        """
-        r = self.positions(state)
-        total = np.zeros(state.shape[:-1])
-        for i in range(self.n_bodies):
-            for j in range(i + 1, self.n_bodies):
-                product = self.masses[i] * self.masses[j]
-                if product != 0:
-                    total = total + product / _norm(r[..., j, :] - r[..., i, :])
-        return -self.gravitational_constant * total
+        """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, summed over the pairs in order (i, j ascending); pairs
+        with a massless body do not interact and are skipped
+        (:func:`~mech_envs.systems.gravitation_formulas.potential_energy`)."""
+        return np.asarray(formulas.potential_energy(_record(state), self._mass_tuple, self.gravitational_constant))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         return self.kinetic_energy(state) + self.potential_energy(state)
 
     def linear_momentum(self, state: np.ndarray) -> np.ndarray:
-        return np.einsum("i,...ik->...k", self.masses, self.velocities(state))
+        """``Σ m_i v_i`` (:func:`~mech_envs.systems.gravitation_formulas.momenta`)."""
+        return _stacked(*formulas.momenta(_record(state), self._mass_tuple)[:3])
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
-        """``Σ m_i r_i x v_i`` about the origin."""
-        return np.einsum("i,...ik->...k", self.masses, cross(self.positions(state), self.velocities(state)))
+        """``Σ m_i r_i x v_i`` about the origin (:func:`~mech_envs.systems.gravitation_formulas.momenta`)."""
+        return _stacked(*formulas.momenta(_record(state), self._mass_tuple)[3:])
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Energy, linear and angular momentum (the steered body's thrust changes them only if it has
@@ -192,51 +204,35 @@ class NBody(System):
         Returns ``(origin, origin_velocity, axes, omega)``: the primaries' barycentre and its velocity
         (..., 3), the frame's axes as rows (..., 3, 3) — x from primary 1 to primary 2, z along their
         orbital angular momentum — and the angular velocity vector ``(r_12 x v_12) / |r_12|²`` (..., 3),
-        which is the mean motion n ẑ when the primaries are on a circular orbit.
-
-        On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.synodic_frame_rows`;
-        :meth:`synodic_frame_reference` is its numpy reference, tests/test_fast.py): the Earth-Moon
-        tasks read the frame in several hooks of every step, and ~25 numpy calls on (B, 3) arrays each
-        time dominated the vector step.
+        which is the mean motion n ẑ when the primaries are on a circular orbit
+        (:func:`~mech_envs.systems.gravitation_formulas.primaries_frame`).
         """
-        if not (fast_path.ENABLED and fast_path.numba is not None):
-            return self.synodic_frame_reference(state)
-        state = np.asarray(state, dtype=np.float64)
-        lead = state.shape[:-1]
-        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
-        out = gravitation_fast.synodic_frame_rows(rows, float(self.masses[0]), float(self.masses[1]), self.n_bodies,
-                                                  np.empty((rows.shape[0], 18))).reshape(lead + (18,))
-        return out[..., 0:3], out[..., 3:6], out[..., 6:15].reshape(lead + (3, 3)), out[..., 15:18]
+        f = self._frame(state)
+        return (_stacked(f.ox, f.oy, f.oz), _stacked(f.ux, f.uy, f.uz),
+                np.stack([_stacked(f.xx, f.xy, f.xz), _stacked(f.yx, f.yy, f.yz), _stacked(f.zx, f.zy, f.zz)], axis=-2),
+                _stacked(f.wx, f.wy, f.wz))
 
-    def synodic_frame_reference(self, state: np.ndarray):
-        """:meth:`synodic_frame` in numpy."""
-        r, v = self.positions(state), self.velocities(state)
-        m1, m2 = self.masses[0], self.masses[1]
-        origin = (m1 * r[..., 0, :] + m2 * r[..., 1, :]) / (m1 + m2)
-        origin_velocity = (m1 * v[..., 0, :] + m2 * v[..., 1, :]) / (m1 + m2)
-        d, dv = r[..., 1, :] - r[..., 0, :], v[..., 1, :] - v[..., 0, :]
-        h = cross(d, dv)
-        x_axis = d / _norm(d)[..., None]
-        z_axis = h / _norm(h)[..., None]
-        axes = np.stack([x_axis, cross(z_axis, x_axis), z_axis], axis=-2)
-        omega = h / arrays.dot(d, d)[..., None]
-        return origin, origin_velocity, axes, omega
+    #: :meth:`synodic_frame` (once the numpy reference of a compiled copy, which the formula replaced)
+    synodic_frame_reference = synodic_frame
+
+    def _frame(self, state: np.ndarray) -> formulas.SynodicFrame:
+        return formulas.primaries_frame(_record(state), self.n_bodies, self._mass_tuple[0], self._mass_tuple[1])
 
     def to_synodic(self, state: np.ndarray, body: int = -1) -> np.ndarray:
         """Position and velocity (..., 6) of ``body`` in the synodic frame (barycentric, co-rotating)."""
-        origin, origin_velocity, axes, omega = self.synodic_frame(state)
-        rho = self.positions(state)[..., body, :] - origin
-        rel_v = self.velocities(state)[..., body, :] - origin_velocity - cross(omega, rho)
-        return np.concatenate([np.einsum("...ij,...j->...i", axes, rho), np.einsum("...ij,...j->...i", axes, rel_v)], axis=-1)
+        s = _record(state)
+        return _stacked(*formulas.synodic_coordinates(s, body % self.n_bodies, self.n_bodies, self._frame(state)))
 
     def from_synodic(self, state: np.ndarray, synodic: np.ndarray, body: int = -1) -> np.ndarray:
         """``state`` with ``body`` moved to the synodic position and velocity ``synodic`` (..., 6)."""
-        origin, origin_velocity, axes, omega = self.synodic_frame(state)
-        rho = np.einsum("...ji,...j->...i", axes, synodic[..., :3])
-        vel = np.einsum("...ji,...j->...i", axes, synodic[..., 3:]) + origin_velocity + cross(omega, rho)
-        r, v = self.positions(state).copy(), self.velocities(state).copy()
-        r[..., body, :], v[..., body, :] = origin + rho, vel
-        return self.pack(r, v)
+        state, synodic = np.asarray(state, dtype=np.float64), np.asarray(synodic, dtype=np.float64)
+        lead = np.broadcast_shapes(state.shape[:-1], synodic.shape[:-1])
+        out = np.array(np.broadcast_to(state, lead + state.shape[-1:]))
+        moved = formulas.inertial_coordinates(self._frame(out), *_record(synodic))
+        body, n = body % self.n_bodies, self.n_bodies
+        out[..., 3 * body:3 * body + 3] = _stacked(*moved[:3])
+        out[..., 3 * (n + body):3 * (n + body) + 3] = _stacked(*moved[3:])
+        return out
 
     def jacobi_constant(self, state: np.ndarray) -> np.ndarray:
         """Jacobi constant of body 3 about primaries on a circular orbit (dimensional form):
@@ -246,37 +242,26 @@ class NBody(System):
         with ρ, v the craft's position and velocity relative to the primaries' barycentre (inertial)
         and ω the frame's rotation; equal to the textbook ``2Ω(x, y) - |ẋ|²`` in the rotating frame,
         ``Ω = ½ n² (x² + y²) + G m_1 / r_13 + G m_2 / r_23`` (Szebehely 1967 §1.6; ``-2 ×`` the
-        energy in the rotating frame).  Conserved only while the primaries move on a circle.
+        energy in the rotating frame).  Conserved only while the primaries move on a circle
+        (:func:`~mech_envs.systems.gravitation_formulas.jacobi_integral`).
         """
-        origin, origin_velocity, _, omega = self.synodic_frame(state)
-        r, v = self.positions(state), self.velocities(state)
-        rho, vel = r[..., 2, :] - origin, v[..., 2, :] - origin_velocity
-        potential = self.gm[0] / _norm(r[..., 2, :] - r[..., 0, :]) + self.gm[1] / _norm(r[..., 2, :] - r[..., 1, :])
-        return 2.0 * potential + 2.0 * arrays.dot(omega, cross(rho, vel)) - arrays.dot(vel, vel)
+        return np.asarray(formulas.jacobi_integral(_record(state), self._frame(state), self.gm[0], self.gm[1]))
 
     def conic_about(self, state: np.ndarray, body: int, primary: int, dt: float) -> dict[str, np.ndarray]:
         """:func:`conic` of ``body`` relative to ``primary`` about the latter's mass (``G m_primary``)."""
         body, primary = body % self.n_bodies, primary % self.n_bodies
-        gm = self.gm[primary]
-        if not (fast_path.ENABLED and fast_path.numba is not None):
-            r, v = self.positions(state), self.velocities(state)
-            return conic_reference(r[..., body, :] - r[..., primary, :], v[..., body, :] - v[..., primary, :], gm, dt)
-        state = np.asarray(state, dtype=np.float64)
-        rows = np.ascontiguousarray(state).reshape(-1, state.shape[-1])
-        out = gravitation_fast.conic_between_rows(rows, body, primary, self.n_bodies, float(gm), float(dt), np.empty((7, rows.shape[0])))
-        return _conic_dict(out, state.shape[:-1])
+        r, v = self.positions(state), self.velocities(state)
+        return conic(r[..., body, :] - r[..., primary, :], v[..., body, :] - v[..., primary, :], self.gm[primary], dt)
 
     def circular_primaries(self, separation: float = 1.0, phase=0.0) -> np.ndarray:
         """Positions and velocities (..., 2, 3), (..., 2, 3) of primaries 1 and 2 on their circular
-        orbit in the xy plane (barycentre at rest at the origin), the line 1 -> 2 at angle ``phase``."""
+        orbit in the xy plane (barycentre at rest at the origin), the line 1 -> 2 at angle ``phase``
+        (:func:`~mech_envs.systems.gravitation_formulas.primaries_on_circle`)."""
         phase = np.asarray(phase, dtype=np.float64)
-        m1, m2 = self.masses[0], self.masses[1]
-        n = np.sqrt(self.gravitational_constant * (m1 + m2) / separation**3)
-        u = np.stack([np.cos(phase), np.sin(phase), np.zeros_like(phase)], axis=-1)
-        w = np.stack([-np.sin(phase), np.cos(phase), np.zeros_like(phase)], axis=-1)
-        fractions = np.array([-m2, m1]) / (m1 + m2) * separation  # signed distances from the barycentre
-        r = fractions[:, None] * u[..., None, :]
-        v = n * fractions[:, None] * w[..., None, :]
+        c = formulas.primaries_on_circle(phase, self.masses[0], self.masses[1], self.gravitational_constant, separation)
+        c = np.broadcast_arrays(phase, *c)[1:]
+        r = np.stack([_stacked(*c[0:3]), _stacked(*c[3:6])], axis=-2)
+        v = np.stack([_stacked(*c[6:9]), _stacked(*c[9:12])], axis=-2)
         return r, v
 
 
@@ -351,25 +336,29 @@ class TwoBody(System):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
         return gravitation_fast.integrate_two_body(rows, controls, self.gamma, float(dt), int(substeps)).reshape(lead + (6,))
 
+    def _conic(self, state: np.ndarray) -> formulas.Conic:
+        return _conic_of(np.asarray(state, dtype=np.float64), self.gamma, 0.0)  # dt: the look-ahead, unused here
+
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``ε = |v|²/2 - γ/|r|`` (per unit reduced mass)."""
-        return 0.5 * arrays.dot(state[..., 3:], state[..., 3:]) - self.gamma / _norm(state[..., :3])
+        return np.asarray(self._conic(state).energy)
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """Specific angular momentum ``h = r x v``; twice the areal velocity (Kepler's second law)."""
-        return cross(state[..., :3], state[..., 3:])
+        c = self._conic(state)
+        return _stacked(c.hx, c.hy, c.hz)
 
     def eccentricity_vector(self, state: np.ndarray) -> np.ndarray:
         """Laplace-Runge-Lenz vector / γ: ``e = v x h / γ - r / |r|``, pointing to periapsis."""
-        return eccentricity_vector(state[..., :3], state[..., 3:], self.gamma)
+        c = self._conic(state)
+        return _stacked(c.ex, c.ey, c.ez)
 
-    def invariants(self, state: np.ndarray, osculating: dict | None = None) -> dict[str, np.ndarray]:
-        """Energy, angular momentum and eccentricity vector; the last from ``osculating``, the state's
-        :func:`conic` if the caller has it, else through :func:`conic` (compiled on the fast path, the
-        same bits: every step of every env reports it; dt only sets the unused look-ahead)."""
-        if osculating is None:
-            osculating = conic(state[..., :3], state[..., 3:], self.gamma, 1.0)
-        return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state), "eccentricity_vector": osculating["e_vec"]}
+    def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
+        """Energy, angular momentum and eccentricity vector, from the state's conic
+        (:func:`~mech_envs.systems.gravitation_formulas.conic_elements`)."""
+        c = self._conic(state)
+        return {"energy": np.asarray(c.energy), "angular_momentum": _stacked(c.hx, c.hy, c.hz),
+                "eccentricity_vector": _stacked(c.ex, c.ey, c.ez)}
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
@@ -384,16 +373,26 @@ class TwoBody(System):
         return state_from_elements(gamma=self.gamma, **elements)
 
 
+def _conic_of(state: np.ndarray, gm, dt: float) -> formulas.Conic:
+    """:func:`~mech_envs.systems.gravitation_formulas.conic_elements` of relative state(s) (..., 6)."""
+    with np.errstate(divide="ignore", invalid="ignore"):  # a parabola's a = inf, a circle's e = 0 direction
+        return formulas.conic_elements(*_record(state), gm, dt)
+
+
+def _relative(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    r, v = np.broadcast_arrays(np.asarray(r, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    return np.concatenate([r, v], axis=-1)
+
+
 def eccentricity_vector(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
     """``e = v x (r x v) / γ - r / |r|`` (..., 3) of the conic through relative position r and velocity v."""
-    return cross(v, cross(r, v)) / gamma - r / _norm(r)[..., None]
+    c = _conic_of(_relative(r, v), gamma, 0.0)
+    return _stacked(c.ex, c.ey, c.ez)
 
 
 def semi_major_axis(r: np.ndarray, v: np.ndarray, gamma) -> np.ndarray:
     """``a = -γ / 2ε``, ``ε = |v|²/2 - γ/|r|`` (negative for hyperbolae, inf for a parabola), batched."""
-    energy = 0.5 * arrays.dot(v, v) - gamma / _norm(r)
-    with np.errstate(divide="ignore"):
-        return -gamma / (2.0 * energy)
+    return np.asarray(_conic_of(_relative(r, v), gamma, 0.0).a)
 
 
 def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray]:
@@ -442,18 +441,7 @@ def state_from_elements(a, e, inclination=0.0, ascending_node=0.0, periapsis_arg
         raise ValueError(f"a must be finite and > 0 (an ellipse), got {a}")
     if np.any(~np.isfinite(e) | (e < 0) | (e >= 1)):
         raise ValueError(f"e must lie in [0, 1) (an ellipse), got {e}")
-    p = a * (1.0 - e * e)
-    radius = p / (1.0 + e * np.cos(nu))
-    speed = np.sqrt(gamma / p)
-    r_pf = np.stack([radius * np.cos(nu), radius * np.sin(nu), np.zeros_like(nu)], axis=-1)
-    v_pf = np.stack([-speed * np.sin(nu), speed * (e + np.cos(nu)), np.zeros_like(nu)], axis=-1)
-    co, so, ci, si, cw, sw = np.cos(big_omega), np.sin(big_omega), np.cos(i), np.sin(i), np.cos(omega), np.sin(omega)
-    # columns: the perifocal P and Q directions in the reference frame
-    p_dir = np.stack([co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si], axis=-1)
-    q_dir = np.stack([-co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si], axis=-1)
-    r = r_pf[..., :1] * p_dir + r_pf[..., 1:2] * q_dir
-    v = v_pf[..., :1] * p_dir + v_pf[..., 1:2] * q_dir
-    return np.concatenate([r, v], axis=-1)
+    return _stacked(*formulas.elliptic_state(a, e, i, big_omega, omega, nu, gamma))
 
 
 def planet_state(name: str, true_anomaly=0.0, gamma: float = GAMMA_SUN_AU_YR) -> np.ndarray:
@@ -483,58 +471,35 @@ def hohmann_delta_v(r1: float, a2: float, e2: float = 0.0, gamma: float = GAMMA_
 def step_too_coarse(separation: np.ndarray, gm: np.ndarray, h: float, limit: float = 1.0) -> np.ndarray:
     """A fixed-step close-encounter test: True where an RK4 step ``h`` spans more than ``limit`` rad of
     the local circular-orbit angle, ``h sqrt(G m / r³) > limit`` (RK4 then loses its accuracy; raise
-    ``substeps``).  Batched over the leading axes of ``separation`` and ``gm``."""
+    ``substeps``).  Batched over the leading axes of ``separation`` and ``gm``
+    (:func:`~mech_envs.systems.gravitation_formulas.too_coarse`)."""
     with np.errstate(divide="ignore"):
-        return h * np.sqrt(gm / separation**3) > limit
+        return np.asarray(formulas.too_coarse(separation, gm, h, limit))
 
 
 def periapsis_distance(rel_r: np.ndarray, rel_v: np.ndarray, gm) -> np.ndarray:
     """Periapsis ``q = p / (1 + e)`` of the two-body conic about a mass ``gm`` through the relative
     position and velocity (..., 3): ``p = |r x v|² / gm``, e from the eccentricity vector."""
-    h = cross(rel_r, rel_v)
-    return arrays.dot(h, h) / gm / (1.0 + _norm(eccentricity_vector(rel_r, rel_v, gm)))
+    return np.asarray(_conic_of(_relative(rel_r, rel_v), gm, 0.0).periapsis)
 
 
 def closest_approach(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> np.ndarray:
-    """The smallest distance from a mass ``gm`` expected before ``dt`` elapses, on the two-body conic.
-
-    A check at the end of each control step misses a periapsis pass (or a plunge) between two
-    checks, and RK4 may fling the body out of a pass it cannot resolve with garbage energy.  So look
-    ahead: if the body approaches and the gap to periapsis ``q`` closes within ``2 dt`` at the current
-    radial speed (gravity only speeds the fall up; the factor 2 covers that), the answer is ``q``;
-    otherwise the current distance.
-    """
-    r = _norm(rel_r)
-    radial_speed = arrays.dot(rel_r, rel_v) / r
-    q = periapsis_distance(rel_r, rel_v, gm)
-    imminent = (radial_speed < 0) & (r - q < -2.0 * radial_speed * dt)
-    return np.where(imminent, np.minimum(q, r), r)
+    """The smallest distance from a mass ``gm`` expected before ``dt`` elapses, on the two-body conic:
+    the periapsis if the body gets there within ``2 dt`` at its radial speed, else the current
+    distance (:func:`~mech_envs.systems.gravitation_formulas.conic_elements` says why)."""
+    return np.asarray(_conic_of(_relative(rel_r, rel_v), gm, dt).closest)
 
 
 def conic(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
     """The two-body conic about a mass ``gm`` through relative position(s) and velocity(ies) (..., 3),
     what the tasks read from it: ``r`` = |rel_r|, ``a`` (:func:`semi_major_axis`), ``e_vec``
     (:func:`eccentricity_vector`, (..., 3)), ``e`` = |e_vec| and ``closest`` (:func:`closest_approach`
-    within ``dt``).
-
-    On the fast path one compiled pass (:func:`mech_envs.systems.gravitation_fast.conic_rows`), the
-    numpy functions named above being its reference (:func:`conic_reference`; tests/test_fast.py
-    holds the two to 1e-12): the tasks evaluate these on every step of every env, where ~60 numpy
-    calls on (B, 3) arrays dominated the vector step.
+    within ``dt``): :func:`~mech_envs.systems.gravitation_formulas.conic_elements` on arrays.
     """
-    if not (fast_path.ENABLED and fast_path.numba is not None):
-        return conic_reference(rel_r, rel_v, gm, dt)
-    rel_r, rel_v, lead = fast_path.as_rows(rel_r, rel_v, 3)
-    return _conic_dict(gravitation_fast.conic_rows(rel_r, rel_v, float(gm), float(dt), np.empty((7, rel_r.shape[0]))), lead)
+    c = _conic_of(_relative(rel_r, rel_v), gm, dt)
+    return {"r": np.asarray(c.r), "a": np.asarray(c.a), "e_vec": _stacked(c.ex, c.ey, c.ez), "e": np.asarray(c.e),
+            "closest": np.asarray(c.closest)}
 
 
-def _conic_dict(out: np.ndarray, lead: tuple) -> dict[str, np.ndarray]:
-    out = out.reshape((7,) + lead)
-    return {"r": out[0], "a": out[1], "e_vec": np.stack([out[2], out[3], out[4]], axis=-1), "e": out[5], "closest": out[6]}
-
-
-def conic_reference(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.ndarray]:
-    """:func:`conic` from the numpy functions."""
-    e_vec = eccentricity_vector(rel_r, rel_v, gm)
-    return {"r": _norm(rel_r), "a": semi_major_axis(rel_r, rel_v, gm), "e_vec": e_vec, "e": _norm(e_vec),
-            "closest": closest_approach(rel_r, rel_v, gm, dt)}
+#: :func:`conic` (once the numpy reference of a compiled copy, which the formula replaced)
+conic_reference = conic

@@ -8,7 +8,10 @@ at 1e-12::
     NBody:    r_i' = v_i,   v_i' = Σ_{j≠i} G m_j (r_j - r_i) / |r_j - r_i|³   (+ a on body N)
 
 Layout as in :mod:`mech_envs.systems.rigid_body_fast`: the batch as components x rows, the innermost
-loop over rows and free of branches, so LLVM vectorises it across rows.  ``1 / (d² sqrt(d²))``
+loop over rows and free of branches, so LLVM vectorises it across rows.  The gravitation tasks'
+compiled driver calls :func:`two_body_columns` and :func:`three_body_columns` on its columns; the
+geometry they read from the states (conics, the synodic frame) is written once as formulas in
+:mod:`mech_envs.systems.gravitation_formulas`, which the driver inlines.  ``1 / (d² sqrt(d²))``
 stands for numpy's ``d² ** -1.5`` because ``sqrt`` vectorises and ``pow`` does not (they differ in
 the last bit).
 
@@ -214,6 +217,16 @@ def _unpack(x, count):
 
 
 @njit
+def _unpack_into(x, rows):
+    """The states of packed blocks into ``rows`` (B, 18) (any layout: a transposed view of columns, say)."""
+    for row in range(rows.shape[0]):
+        base = (row // LANES) * 21 * LANES + row % LANES
+        for c in range(18):
+            rows[row, c] = x[base + c * LANES]
+    return rows
+
+
+@njit
 def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
     """:func:`three_body_blocks`' RK4, the same operations, row by row in place on ``rows`` (B, 18):
     for fewer rows than a block (a single env), which would pad a block to :data:`LANES` rows."""
@@ -236,6 +249,20 @@ def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
         for c in range(9):
             rows[r, c], rows[r, 9 + c] = p[c], v[c]
     return rows
+
+
+@njit
+def three_body_columns(s, u, gm0, gm1, gm2, dt, substeps):
+    """``substeps`` RK4 steps over ``dt`` of the columns of ``s`` (18, B) in place, thrust ``u`` (3, B) on
+    body 3: :func:`three_body_blocks` on packed copies, :func:`three_body_rows` for fewer rows than a
+    block (the operations of :func:`integrate_three_body`, so the same bits)."""
+    if s.shape[1] < LANES:
+        three_body_rows(s.T, u.T, gm0, gm1, gm2, dt, substeps)
+    else:
+        x = _pack(s.T, u.T)
+        three_body_blocks(x, gm0, gm1, gm2, dt, substeps)
+        _unpack_into(x, s.T)
+    return s
 
 
 def integrate_three_body(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
@@ -351,71 +378,3 @@ def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: 
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
     nbody_columns(columns, np.ascontiguousarray(controls.T), gm, dt, substeps)
     return np.ascontiguousarray(columns.T)
-
-
-# ----- the two-body conic through a relative state (the tasks' hot geometry) -------------------
-@inline
-def _conic(x, y, z, vx, vy, vz, gm, dt):
-    """|r|, a, e_x, e_y, e_z, e and the closest approach within ``dt`` of one relative state: the
-    formulas of ``gravitation.semi_major_axis``, ``eccentricity_vector``, ``periapsis_distance`` and
-    ``closest_approach`` (the numpy reference, tests/test_fast.py) in their order of operations."""
-    rn = math.sqrt((x * x + y * y) + z * z)
-    energy = 0.5 * ((vx * vx + vy * vy) + vz * vz) - gm / rn
-    hx, hy, hz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx  # h = r x v
-    ex = (vy * hz - vz * hy) / gm - x / rn  # e = v x h / gm - r / |r|
-    ey = (vz * hx - vx * hz) / gm - y / rn
-    ez = (vx * hy - vy * hx) / gm - z / rn
-    e = math.sqrt((ex * ex + ey * ey) + ez * ez)
-    q = ((hx * hx + hy * hy) + hz * hz) / gm / (1.0 + e)
-    radial_speed = ((x * vx + y * vy) + z * vz) / rn
-    closest = rn
-    if radial_speed < 0 and rn - q < -2.0 * radial_speed * dt:
-        closest = min(q, rn)
-    return rn, -gm / (2.0 * energy), ex, ey, ez, e, closest
-
-
-@njit
-def conic_rows(rel_r, rel_v, gm, dt, out):
-    """:func:`_conic` of every row of ``rel_r``, ``rel_v`` (B, 3) about a mass ``gm`` into ``out`` (7, B)."""
-    for i in range(rel_r.shape[0]):
-        c = _conic(rel_r[i, 0], rel_r[i, 1], rel_r[i, 2], rel_v[i, 0], rel_v[i, 1], rel_v[i, 2], gm, dt)
-        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = c
-    return out
-
-
-@njit
-def conic_between_rows(s, body, primary, n_bodies, gm, dt, out):
-    """:func:`_conic` of ``body`` relative to ``primary`` in every N-body state of ``s`` (B, 6N) into
-    ``out`` (7, B): the relative state is read from ``s`` here, not built by numpy on strided slices."""
-    b, p, v = 3 * body, 3 * primary, 3 * n_bodies
-    for i in range(s.shape[0]):
-        c = _conic(s[i, b] - s[i, p], s[i, b + 1] - s[i, p + 1], s[i, b + 2] - s[i, p + 2],
-                   s[i, v + b] - s[i, v + p], s[i, v + b + 1] - s[i, v + p + 1], s[i, v + b + 2] - s[i, v + p + 2], gm, dt)
-        out[0, i], out[1, i], out[2, i], out[3, i], out[4, i], out[5, i], out[6, i] = c
-    return out
-
-
-@njit
-def synodic_frame_rows(s, m1, m2, n_bodies, out):
-    """Per row of the N-body states ``s`` (B, 6N): ``out`` (B, 18) = the barycentre of bodies 1 and 2,
-    its velocity, the synodic axes as rows (x, y, z) and the frame's angular velocity; the formulas of
-    ``NBody.synodic_frame_reference`` in its order of operations (tests/test_fast.py)."""
-    v0 = 3 * n_bodies
-    m = m1 + m2
-    for i in range(s.shape[0]):
-        for c in range(3):
-            out[i, c] = (m1 * s[i, c] + m2 * s[i, 3 + c]) / m
-            out[i, 3 + c] = (m1 * s[i, v0 + c] + m2 * s[i, v0 + 3 + c]) / m
-        dx, dy, dz = s[i, 3] - s[i, 0], s[i, 4] - s[i, 1], s[i, 5] - s[i, 2]
-        ux, uy, uz = s[i, v0 + 3] - s[i, v0], s[i, v0 + 4] - s[i, v0 + 1], s[i, v0 + 5] - s[i, v0 + 2]
-        hx, hy, hz = dy * uz - dz * uy, dz * ux - dx * uz, dx * uy - dy * ux  # h = d x dv
-        dn = math.sqrt((dx * dx + dy * dy) + dz * dz)
-        hn = math.sqrt((hx * hx + hy * hy) + hz * hz)
-        xx, xy, xz = dx / dn, dy / dn, dz / dn
-        zx, zy, zz = hx / hn, hy / hn, hz / hn
-        d2 = (dx * dx + dy * dy) + dz * dz
-        out[i, 6], out[i, 7], out[i, 8] = xx, xy, xz
-        out[i, 9], out[i, 10], out[i, 11] = zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx  # z x x
-        out[i, 12], out[i, 13], out[i, 14] = zx, zy, zz
-        out[i, 15], out[i, 16], out[i, 17] = hx / d2, hy / d2, hz / d2
-    return out

@@ -13,6 +13,10 @@ the fixed point in body axes is ``R e3 x (-M g ẑ_b) = M g R (ẑ_b,2, -ẑ_b,1
 ``ẑ_b = R(q)^T ẑ`` is the vertical seen from the body.  Integrating the quaternion rather than Euler
 angles keeps the equations free of the gimbal-lock singularity at θ = 0; the notes' Euler-angle
 equations serve as a test of this form (tests/test_rigid_body.py).
+
+The invariants and the frames the tasks read are written once, as formulas on components
+(:mod:`mech_envs.formula`): the numpy methods below call them on arrays, the tasks' compiled steps
+inline them on one row's scalars.
 """
 
 from __future__ import annotations
@@ -20,9 +24,70 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import fast as fast_path
-from mech_envs import arrays, rotations, validation
+from mech_envs import rotations, validation
+from mech_envs.formula import formula
 from mech_envs.systems.base import System
 from mech_envs.systems import rigid_body_fast
+
+
+# ----- components, written once (numpy arrays or one row's scalars) ----------------------------------
+@formula(inline=True)
+def kinetic_energy(w1, w2, w3, i1, i2, i3):
+    """``T = ½ Σ I_i w_i²`` (J)."""
+    return 0.5 * ((i1 * (w1 * w1) + i2 * (w2 * w2)) + i3 * (w3 * w3))
+
+
+@formula(inline=True)
+def potential_energy(qx, qy, mgr):
+    """``V = M g R cos θ`` (J): ``(e3)_z = 1 - 2 (qx² + qy²)``, the third row of the symmetry axis."""
+    return mgr * (1 - 2 * (qx * qx + qy * qy))
+
+
+@formula(inline=True)
+def energy(qx, qy, w1, w2, w3, i1, i2, i3, mgr):
+    """``T + V`` (J)."""
+    return kinetic_energy(w1, w2, w3, i1, i2, i3) + potential_energy(qx, qy, mgr)
+
+
+@formula(inline=True)
+def rotate(qw, qx, qy, qz, v1, v2, v3):
+    """``R(q) v``, the body vector v in the inertial frame, in :func:`mech_envs.rotations.rotate`'s
+    order of operations: ``t = 2 u x v``, ``v + qw t + u x t`` with ``u = (qx, qy, qz)``."""
+    t1, t2, t3 = 2.0 * (qy * v3 - qz * v2), 2.0 * (qz * v1 - qx * v3), 2.0 * (qx * v2 - qy * v1)
+    return (v1 + qw * t1) + (qy * t3 - qz * t2), (v2 + qw * t2) + (qz * t1 - qx * t3), (v3 + qw * t3) + (qx * t2 - qy * t1)
+
+
+@formula(inline=True)
+def angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
+    """``L = R(q) I w`` (N·m·s), inertial components."""
+    return rotate(qw, qx, qy, qz, i1 * w1, i2 * w2, i3 * w3)
+
+
+@formula(inline=True)
+def vertical_in_body(qw, qx, qy, qz):
+    """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (the third row of R(q))."""
+    return 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+
+
+@formula(inline=True)
+def symmetry_axis(qw, qx, qy, qz):
+    """Body axis 3 in the inertial frame (the third column of R(q))."""
+    return 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)
+
+
+@formula(inline=True)
+def vertical_angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
+    """``L_z = ẑ_b · I w`` (N·m·s)."""
+    z1, z2, z3 = vertical_in_body(qw, qx, qy, qz)
+    return (z1 * (i1 * w1) + z2 * (i2 * w2)) + z3 * (i3 * w3)
+
+
+def _quaternion(q):
+    return q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+
+
+def _components(state):
+    return tuple(state[..., k] for k in range(7))
 
 
 class RigidBody(System):
@@ -89,42 +154,33 @@ class RigidBody(System):
 
     @staticmethod
     def vertical_in_body(q: np.ndarray) -> np.ndarray:
-        """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (the third row of R(q))."""
-        return np.stack(RigidBody._vertical_components(q), axis=-1)
-
-    @staticmethod
-    def _vertical_components(q: np.ndarray):
-        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-        return 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        """``ẑ_b = R(q)^T ẑ``: the inertial vertical in body axes (..., 3) (:func:`vertical_in_body`)."""
+        return np.stack(np.broadcast_arrays(*vertical_in_body(*_quaternion(q))), axis=-1)
 
     @staticmethod
     def symmetry_axis(q: np.ndarray) -> np.ndarray:
-        """Body axis 3 in the inertial frame (the third column of R(q))."""
-        w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-        return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+        """Body axis 3 in the inertial frame (..., 3) (:func:`symmetry_axis`)."""
+        return np.stack(np.broadcast_arrays(*symmetry_axis(*_quaternion(q))), axis=-1)
 
-    # ----- invariants ---------------------------------------------------------------------
+    # ----- invariants (the component formulas above) ---------------------------------------------
     def kinetic_energy(self, state: np.ndarray) -> np.ndarray:
         """``T = ½ Σ I_i w_i²`` (J)."""
-        return 0.5 * arrays.sum_last(self.inertia * state[..., 4:] ** 2)
+        return kinetic_energy(state[..., 4], state[..., 5], state[..., 6], *self.inertia)
 
     def potential_energy(self, state: np.ndarray) -> np.ndarray:
         """``V = M g R cos θ`` (J), θ the inclination of body axis 3; zero at the fixed point's level."""
-        x, y = state[..., 1], state[..., 2]  # qx, qy: (e3)_z = 1 - 2 (qx² + qy²), the third row of symmetry_axis
-        return self.mgR * (1 - 2 * (x * x + y * y))
+        return potential_energy(state[..., 1], state[..., 2], self.mgR)
 
     def energy(self, state: np.ndarray) -> np.ndarray:
-        return self.kinetic_energy(state) + self.potential_energy(state)
+        return energy(state[..., 1], state[..., 2], state[..., 4], state[..., 5], state[..., 6], *self.inertia, self.mgR)
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
-        """Inertial angular momentum about the fixed point, ``R(q) I w`` (N·m·s)."""
-        return rotations.rotate(state[..., :4], self.inertia * state[..., 4:])
+        """Inertial angular momentum about the fixed point, ``R(q) I w`` (N·m·s), (..., 3)."""
+        return np.stack(angular_momentum(*_components(state), *self.inertia), axis=-1)
 
     def vertical_angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """``L_z``, the vertical component of :meth:`angular_momentum`: ``ẑ_b · I w`` (N·m·s)."""
-        z1, z2, z3 = self._vertical_components(state[..., :4])  # per component: no (B, 3) temporaries
-        i1, i2, i3 = self.inertia
-        return (z1 * (i1 * state[..., 4]) + z2 * (i2 * state[..., 5])) + z3 * (i3 * state[..., 6])
+        return vertical_angular_momentum(*_components(state), *self.inertia)
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero control: energy and the L vector (torque-free); with gravity, energy,

@@ -114,30 +114,3 @@ def integrate(rows: np.ndarray, controls: np.ndarray, inertia, mgr: float, inert
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
     kernel(columns, np.ascontiguousarray(controls.T), inertia[0], inertia[1], inertia[2], mgr, dt, substeps)
     return np.ascontiguousarray(columns.T)
-
-
-# ----- the invariants of one state, for the tasks' compiled steps (mech_envs/envs/rigid_body_fast.py) ----
-@inline
-def energy(qx, qy, w1, w2, w3, i1, i2, i3, mgr):
-    """``RigidBody.energy``: ``½ Σ I_i w_i² + M g R (1 - 2 (qx² + qy²))`` (J)."""
-    return 0.5 * ((i1 * (w1 * w1) + i2 * (w2 * w2)) + i3 * (w3 * w3)) + mgr * (1 - 2 * (qx * qx + qy * qy))
-
-
-@inline
-def rotate(qw, qx, qy, qz, v1, v2, v3):
-    """``rotations.rotate``: the body vector v in the inertial frame, ``R(q) v``, in its order of operations."""
-    t1, t2, t3 = 2.0 * (qy * v3 - qz * v2), 2.0 * (qz * v1 - qx * v3), 2.0 * (qx * v2 - qy * v1)
-    return (v1 + qw * t1) + (qy * t3 - qz * t2), (v2 + qw * t2) + (qz * t1 - qx * t3), (v3 + qw * t3) + (qx * t2 - qy * t1)
-
-
-@inline
-def angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
-    """``RigidBody.angular_momentum``: ``R(q) I w`` (N·m·s)."""
-    return rotate(qw, qx, qy, qz, i1 * w1, i2 * w2, i3 * w3)
-
-
-@inline
-def vertical_angular_momentum(qw, qx, qy, qz, w1, w2, w3, i1, i2, i3):
-    """``RigidBody.vertical_angular_momentum``: ``ẑ_b · I w`` (N·m·s)."""
-    z1, z2, z3 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
-    return (z1 * (i1 * w1) + z2 * (i2 * w2)) + z3 * (i3 * w3)
