@@ -43,21 +43,35 @@ def main() -> None:
     f = task_layer._formulas(type(env))
     compiled = task_layer.compiled_step(env)
     reference = task_layer.reference_step(env)
-    numba, fast.numba = fast.numba, None  # the same per-row driver, built without numba: plain Python
+    numba, fast.numba = (
+        fast.numba,
+        None,
+    )  # the same per-row driver, built without numba: plain Python
     try:
         interpreted_step = task_layer._kernels(f, env.layout, env.system.control_dim, 0)[0]
     finally:
         fast.numba = numba
     print(f"{'driver':<24}{'B = 1 (µs a step)':>20}{'B = 4096 (µs a step)':>24}{'µs per row':>12}")
-    for name, step, calls in (("compiled (numba)", compiled.step, (20000, 200)), ("numpy columns", reference.step, (2000, 100)),
-                              ("plain Python per row", interpreted_step, (2000, 2))):
+    for name, step, calls in (
+        ("compiled (numba)", compiled.step, (20000, 200)),
+        ("numpy columns", reference.step, (2000, 100)),
+        ("plain Python per row", interpreted_step, (2000, 2)),
+    ):
         figures = []
         for rows, count in zip((1, 4096), calls):
-            envs = gym.make_vec("mech_envs/SlidingWedge-v0", num_envs=rows, vectorization_mode="vector_entry_point")
+            envs = gym.make_vec(
+                "mech_envs/SlidingWedge-v0", num_envs=rows, vectorization_mode="vector_entry_point"
+            )
             envs.reset(seed=0)
             episodes = envs.unwrapped.episodes
-            args = (episodes.states.copy(), episodes._packed_memory.copy(), episodes._packed_start.copy(),
-                    np.full((rows, 1), 0.2), compiled.parameters, np.empty((compiled.layout.width, rows)))
+            args = (
+                episodes.states.copy(),
+                episodes._packed_memory.copy(),
+                episodes._packed_start.copy(),
+                np.full((rows, 1), 0.2),
+                compiled.parameters,
+                np.empty((compiled.layout.width, rows)),
+            )
             with np.errstate(all="ignore"):
                 figures.append(_time(step, args, count))
         print(f"{name:<24}{figures[0]:>20.2f}{figures[1]:>24.1f}{figures[1] / 4096:>12.3f}")

@@ -48,8 +48,11 @@ VECTOR_TARGET_DEFAULT = 0.10
 SINGLE_TARGET = {"examples/": 0.5}
 SINGLE_TARGET_DEFAULT = 0.7
 # users' own systems from T and V (examples/, registered on import), measured beside the built-ins
-USER_SYSTEMS = {"examples/DoublePendulum-v0": "examples.double_pendulum", "examples/AcrobotFromTV-v0": "examples.acrobot",
-                "examples/DoublePendulumOnCart-v0": "examples.double_pendulum_on_cart"}
+USER_SYSTEMS = {
+    "examples/DoublePendulum-v0": "examples.double_pendulum",
+    "examples/AcrobotFromTV-v0": "examples.acrobot",
+    "examples/DoublePendulumOnCart-v0": "examples.double_pendulum_on_cart",
+}
 
 
 def vector_target(env_id: str) -> float:
@@ -69,8 +72,10 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    return (f"{model}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}; Python {platform.python_version()}, "
-            f"numpy {np.__version__}, gymnasium {gym.__version__}, numba {numba.__version__}")
+    return (
+        f"{model}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}; Python {platform.python_version()}, "
+        f"numpy {np.__version__}, gymnasium {gym.__version__}, numba {numba.__version__}"
+    )
 
 
 def actions_for(space, count: int, seed: int = 0) -> list[np.ndarray]:
@@ -95,7 +100,9 @@ def time_single(env_id: str, seconds: float) -> float:
             return steps / elapsed
 
 
-def time_vector(env_id: str, num_envs: int, seconds: float, mode: str = "vector_entry_point", min_steps: int = 3) -> float:
+def time_vector(
+    env_id: str, num_envs: int, seconds: float, mode: str = "vector_entry_point", min_steps: int = 3
+) -> float:
     """Env-steps/s (num_envs x steps / s) of a vector env; autoreset handles episode ends."""
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
     envs.reset(seed=0)
@@ -128,8 +135,14 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, before, rate)
 
 def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
     """Peak resident MiB of a fresh process holding a stepped vector env, that of the imports alone, and its rate."""
-    out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, env_id, str(num_envs)], capture_output=True, text=True,
-                         check=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    out = subprocess.run(
+        [sys.executable, "-c", MEMORY_SCRIPT, env_id, str(num_envs)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     peak, before, rate = out.stdout.split()
     return int(peak) / 1024, int(before) / 1024, float(rate)
 
@@ -157,10 +170,27 @@ print(*out)
 def compile_times(ids) -> list[tuple[str, float, float]]:
     """First reset and step per id in a fresh process: compiling into an empty cache, then loading it."""
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": cache, "MECH_ENVS_CACHE": cache}
+        env = {
+            **os.environ,
+            "PYTHONPATH": str(ROOT),
+            "NUMBA_CACHE_DIR": cache,
+            "MECH_ENVS_CACHE": cache,
+        }
         modules = [f"{env_id}={USER_SYSTEMS[env_id]}" for env_id in ids if env_id in USER_SYSTEMS]
-        runs = [[float(v) for v in subprocess.run([sys.executable, "-c", COMPILE_SCRIPT, *ids, *modules], capture_output=True, text=True,
-                                                  check=True, env=env, cwd=ROOT).stdout.split()] for _ in range(2)]
+        runs = [
+            [
+                float(v)
+                for v in subprocess.run(
+                    [sys.executable, "-c", COMPILE_SCRIPT, *ids, *modules],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                    env=env,
+                    cwd=ROOT,
+                ).stdout.split()
+            ]
+            for _ in range(2)
+        ]
     return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
 
 
@@ -190,16 +220,25 @@ def ppo_rates(env_id: str, n_envs: int = 8, steps: int = 8192) -> list[tuple[str
 
     torch.set_num_threads(1)
     out = []
-    for name, make in (("DummyVecEnv of gym.make", lambda: make_vec_env(env_id, n_envs, seed=0)),
-                       ("mech_envs.make_sb3_vec_env", lambda: mech_envs.make_sb3_vec_env(env_id, n_envs, seed=0, monitor=True))):
+    for name, make in (
+        ("DummyVecEnv of gym.make", lambda: make_vec_env(env_id, n_envs, seed=0)),
+        (
+            "mech_envs.make_sb3_vec_env",
+            lambda: mech_envs.make_sb3_vec_env(env_id, n_envs, seed=0, monitor=True),
+        ),
+    ):
         venv = make()
-        model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, seed=0, device="cpu")
+        model = PPO(
+            "MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, seed=0, device="cpu"
+        )
         model.learn(2048)
         start = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)
         learn = steps / (time.perf_counter() - start)
         venv.reset()
-        actions = [np.stack([venv.action_space.sample() for _ in range(n_envs)]) for _ in range(200)]
+        actions = [
+            np.stack([venv.action_space.sample() for _ in range(n_envs)]) for _ in range(200)
+        ]
         start = time.perf_counter()
         for a in actions:
             venv.step(a)
@@ -217,20 +256,33 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     control = task.physical_control(action, state)
     compiled = task._compiled
     reference = gym.make(env_id).unwrapped
-    fast.ENABLED = False  # this instance's episode runs on the numpy reference driver (over the fast physics)
+    fast.ENABLED = (
+        False  # this instance's episode runs on the numpy reference driver (over the fast physics)
+    )
     try:
         reference.reset(seed=0)
     finally:
         fast.ENABLED = True
     parts = {
-        "physics alone, fast path": lambda: task.system.integrate(state, control, task.dt, task.substeps),
-        "physics alone, numpy reference": lambda: task.system.integrate_reference(state, control, task.dt, task.substeps),
+        "physics alone, fast path": lambda: task.system.integrate(
+            state, control, task.dt, task.substeps
+        ),
+        "physics alone, numpy reference": lambda: task.system.integrate_reference(
+            state, control, task.dt, task.substeps
+        ),
     }
     if compiled is not None:
         layout = compiled.layout
-        rows = [task._state_rows.copy(), task._memory_rows.copy(), task._start_rows.copy(), action.reshape(1, -1)]
+        rows = [
+            task._state_rows.copy(),
+            task._memory_rows.copy(),
+            task._start_rows.copy(),
+            action.reshape(1, -1),
+        ]
         numbers = np.empty((layout.width, 1))
-        parts["compiled step kernel (all of a step's numbers)"] = lambda: compiled.step(*rows, compiled.parameters, numbers)
+        parts["compiled step kernel (all of a step's numbers)"] = lambda: compiled.step(
+            *rows, compiled.parameters, numbers
+        )
         parts["its numbers as the step's values and info dict"] = lambda: layout.single(numbers)
     parts["MechEnv.step"] = lambda: task.step(action)
     parts["MechEnv.reset"] = lambda: task.reset()
@@ -239,10 +291,14 @@ def step_breakdown(env_id: str, number: int = 2000) -> dict[str, float]:
     for name, f in parts.items():
         f()
         n = max(number // 20, 20) if "reference" in name else number
-        out[name] = min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6  # min: the least disturbed run
+        out[name] = (
+            min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6
+        )  # min: the least disturbed run
     wrapped = lambda: env.step(action)  # noqa: E731
     wrapped()
-    out["gym.make wrappers (on top of MechEnv.step)"] = min(timeit.repeat(wrapped, number=number, repeat=5)) / number * 1e6 - out["MechEnv.step"]
+    out["gym.make wrappers (on top of MechEnv.step)"] = (
+        min(timeit.repeat(wrapped, number=number, repeat=5)) / number * 1e6 - out["MechEnv.step"]
+    )
     return out
 
 
@@ -255,13 +311,21 @@ def fmt(rate: float) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=0.6, help="length of one timed run")
-    parser.add_argument("--ids", nargs="*", default=list(mech_envs.ENV_IDS) + list(USER_SYSTEMS),
-                        help="ids to measure (default: every registered id, then the users' systems of examples/)")
+    parser.add_argument(
+        "--ids",
+        nargs="*",
+        default=list(mech_envs.ENV_IDS) + list(USER_SYSTEMS),
+        help="ids to measure (default: every registered id, then the users' systems of examples/)",
+    )
     parser.add_argument("--memory-envs", type=int, default=65_536)
-    parser.add_argument("--quick", action="store_true", help="2 repeats of 0.15 s, no memory or compile runs")
+    parser.add_argument(
+        "--quick", action="store_true", help="2 repeats of 0.15 s, no memory or compile runs"
+    )
     parser.add_argument("--markdown", type=Path, help="also write the report to this file")
     args = parser.parse_args(argv)
     for env_id in args.ids:
@@ -271,7 +335,10 @@ def main(argv=None) -> int:
         args.repeats, args.seconds = 2, 0.15
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     load_start = os.getloadavg()
-    print(f"machine: {machine()}\nfast path: {'numba' if fast.ENABLED else 'off (reference numpy)'}; load average at start {load_start[0]:.2f}", flush=True)
+    print(
+        f"machine: {machine()}\nfast path: {'numba' if fast.ENABLED else 'off (reference numpy)'}; load average at start {load_start[0]:.2f}",
+        flush=True,
+    )
 
     # one round = every configuration once, anchors interleaved with the ids
     configs = [("single", None), ("vector", 1024), ("vector", 4096), ("sync", 1024)]
@@ -291,7 +358,9 @@ def main(argv=None) -> int:
     for round_ in range(args.repeats):
         for env_id in args.ids:
             for kind, n in configs:
-                anchor_kind = "vector" if kind == "vector" else "single" if kind == "single" else "sync"
+                anchor_kind = (
+                    "vector" if kind == "vector" else "single" if kind == "single" else "sync"
+                )
                 anchor = measure(ANCHOR, "vector" if anchor_kind == "vector" else anchor_kind, n)
                 ours = measure(env_id, kind, n)
                 rates.setdefault((ANCHOR, kind, n), []).append(anchor)
@@ -305,16 +374,27 @@ def main(argv=None) -> int:
     med = {k: statistics.median(v) for k, v in rates.items()}
     rmed = {k: statistics.median(v) for k, v in ratios.items()}
     # vector vs SyncVectorEnv of the same id (both N = 1024), per round
-    vs_sync = {env_id: statistics.median([v / s for v, s in zip(rates[(env_id, "vector", 1024)], rates[(env_id, "sync", 1024)])]) for env_id in args.ids}
+    vs_sync = {
+        env_id: statistics.median(
+            [v / s for v, s in zip(rates[(env_id, "vector", 1024)], rates[(env_id, "sync", 1024)])]
+        )
+        for env_id in args.ids
+    }
 
     lines = []
-    lines.append("| id | single (gym.make) | ratio | vector N=1024 | ratio | vector N=4096 | ratio | SyncVectorEnv N=1024 | ratio | vector / sync (N=1024) |")
+    lines.append(
+        "| id | single (gym.make) | ratio | vector N=1024 | ratio | vector N=4096 | ratio | SyncVectorEnv N=1024 | ratio | vector / sync (N=1024) |"
+    )
     lines.append("|---|---|---|---|---|---|---|---|---|---|")
-    lines.append(f"| {ANCHOR} (anchor) | {fmt(med[(ANCHOR, 'single', None)])} | 1 | {fmt(med[(ANCHOR, 'vector', 1024)])} | 1 | "
-                 f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
-                 f"{med[(ANCHOR, 'vector', 1024)] / med[(ANCHOR, 'sync', 1024)]:.0f} |")
-    lines.append(f"| {REFERENCE} (Gymnasium's RK4 env, for scale) | {fmt(med[(REFERENCE, 'single', None)])} | "
-                 f"{rmed[(REFERENCE, 'single', None)]:.3f} | | | | | | | |")
+    lines.append(
+        f"| {ANCHOR} (anchor) | {fmt(med[(ANCHOR, 'single', None)])} | 1 | {fmt(med[(ANCHOR, 'vector', 1024)])} | 1 | "
+        f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
+        f"{med[(ANCHOR, 'vector', 1024)] / med[(ANCHOR, 'sync', 1024)]:.0f} |"
+    )
+    lines.append(
+        f"| {REFERENCE} (Gymnasium's RK4 env, for scale) | {fmt(med[(REFERENCE, 'single', None)])} | "
+        f"{rmed[(REFERENCE, 'single', None)]:.3f} | | | | | | | |"
+    )
     for env_id in args.ids:
         cells = []
         for kind, n in configs:
@@ -322,8 +402,10 @@ def main(argv=None) -> int:
         lines.append(f"| {env_id} | " + " | ".join(cells) + f" | {vs_sync[env_id]:.0f} |")
     table = "\n".join(lines)
 
-    targets = ["| id | single ≥ target × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
-               "|---|---|---|---|---|"]
+    targets = [
+        "| id | single ≥ target × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
+        "|---|---|---|---|---|",
+    ]
     mem_lines = []
     mem = {}
     if not args.quick:
@@ -334,61 +416,132 @@ def main(argv=None) -> int:
     for env_id in args.ids:
         single, vector = rmed[(env_id, "single", None)], rmed[(env_id, "vector", 4096)]
         t = vector_target(env_id)
-        memory_cell = "not measured" if env_id not in mem else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
+        memory_cell = (
+            "not measured"
+            if env_id not in mem
+            else f"{'yes' if mem[env_id] < 1024 else 'NO'} ({mem[env_id]:.0f} MiB)"
+        )
         ts = single_target(env_id)
-        targets.append(f"| {env_id} | {'yes' if single >= ts else 'NO'} ({single:.3f} vs {ts}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
-                       f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |")
+        targets.append(
+            f"| {env_id} | {'yes' if single >= ts else 'NO'} ({single:.3f} vs {ts}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
+            f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |"
+        )
     physics = {env_id: physics_rates(env_id) for env_id in args.ids}
-    physics_lines = ["| id | fast path | numpy reference | speed-up | whole vector env step (from the table above) |", "|---|---|---|---|---|"]
-    physics_lines += [f"| {env_id} | {fmt(f)} | {fmt(r)} | {f / r:.0f}× | {fmt(med[(env_id, 'vector', 4096)])} |" for env_id, (f, r) in physics.items()]
+    physics_lines = [
+        "| id | fast path | numpy reference | speed-up | whole vector env step (from the table above) |",
+        "|---|---|---|---|---|",
+    ]
+    physics_lines += [
+        f"| {env_id} | {fmt(f)} | {fmt(r)} | {f / r:.0f}× | {fmt(med[(env_id, 'vector', 4096)])} |"
+        for env_id, (f, r) in physics.items()
+    ]
     breakdown = {env_id: step_breakdown(env_id) for env_id in args.ids}
     cart = gym.make(ANCHOR)
     cart.reset(seed=0)
-    cart_raw = min(timeit.repeat(lambda: cart.unwrapped.step(0), number=20000, repeat=5)) / 20000 * 1e6
+    cart_raw = (
+        min(timeit.repeat(lambda: cart.unwrapped.step(0), number=20000, repeat=5)) / 20000 * 1e6
+    )
     cart_wrapped = min(timeit.repeat(lambda: cart.step(0), number=20000, repeat=5)) / 20000 * 1e6
     parts = list(dict.fromkeys(part for b in breakdown.values() for part in b))
-    breakdown_lines = ["| part (µs) | " + " | ".join(args.ids) + " |", "|---|" + "---|" * len(args.ids)]
+    breakdown_lines = [
+        "| part (µs) | " + " | ".join(args.ids) + " |",
+        "|---|" + "---|" * len(args.ids),
+    ]
     for part in parts:
-        breakdown_lines.append(f"| {part} | " + " | ".join(f"{breakdown[i][part]:.1f}" if part in breakdown[i] else "" for i in args.ids) + " |")
+        breakdown_lines.append(
+            f"| {part} | "
+            + " | ".join(
+                f"{breakdown[i][part]:.1f}" if part in breakdown[i] else "" for i in args.ids
+            )
+            + " |"
+        )
     sb3_lines = []
     if not args.quick:
         sb3_id = args.ids[0]
-        sb3_lines = [f"| {sb3_id}, 8 envs | PPO (collect + learn) | the vec env alone |", "|---|---|---|"]
-        sb3_lines += [f"| {name} | {fmt(learn)} | {fmt(alone)} |" for name, learn, alone in ppo_rates(sb3_id)]
+        sb3_lines = [
+            f"| {sb3_id}, 8 envs | PPO (collect + learn) | the vec env alone |",
+            "|---|---|---|",
+        ]
+        sb3_lines += [
+            f"| {name} | {fmt(learn)} | {fmt(alone)} |" for name, learn, alone in ppo_rates(sb3_id)
+        ]
     compile_lines = []
     if not args.quick and fast.ENABLED:
-        compile_lines = ["| id | first reset + step, empty kernel cache (compiles) | the same, warm cache (loads) |", "|---|---|---|"]
-        compile_lines += [f"| {env_id} | {cold:.2f} s | {warm:.2f} s |" for env_id, cold, warm in compile_times(args.ids)]
+        compile_lines = [
+            "| id | first reset + step, empty kernel cache (compiles) | the same, warm cache (loads) |",
+            "|---|---|---|",
+        ]
+        compile_lines += [
+            f"| {env_id} | {cold:.2f} s | {warm:.2f} s |"
+            for env_id, cold, warm in compile_times(args.ids)
+        ]
     load_end = os.getloadavg()
 
-    report = [f"Measured {started} by `python benchmarks/throughput.py` (`make bench`): {args.repeats} rounds of {args.seconds} s runs, medians.",
-              "", f"Machine: {machine()}.", "",
-              f"Load average (1 min) {load_start[0]:.2f} at the start and {load_end[0]:.2f} at the end: other processes shared the "
-              "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
-              "", f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
-              "one core (no threads).",
-              "", "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
-              "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).", "", table, "", "Targets (the built-ins: single ≥ 0.7, vector ≥ 0.10 (three-body 0.03); users' systems from T and V: single ≥ 0.5, vector ≥ 0.05):", "",
-              "\n".join(targets)]
+    report = [
+        f"Measured {started} by `python benchmarks/throughput.py` (`make bench`): {args.repeats} rounds of {args.seconds} s runs, medians.",
+        "",
+        f"Machine: {machine()}.",
+        "",
+        f"Load average (1 min) {load_start[0]:.2f} at the start and {load_end[0]:.2f} at the end: other processes shared the "
+        "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
+        "",
+        f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
+        "one core (no threads).",
+        "",
+        "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
+        "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).",
+        "",
+        table,
+        "",
+        "Targets (the built-ins: single ≥ 0.7, vector ≥ 0.10 (three-body 0.03); users' systems from T and V: single ≥ 0.5, vector ≥ 0.05):",
+        "",
+        "\n".join(targets),
+    ]
     if mem_lines:
-        report += ["", f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
-                   "the imports alone take the second column):", "",
-                   "| id | peak RSS | of which imports | env-steps/s at that N |", "|---|---|---|---|", "\n".join(mem_lines)]
-    report += ["", "The physics alone at N = 4096 (one control step of every row: `System.integrate` on the fast path, "
-               "`System.integrate_reference` in numpy; rows/s), against the whole vector env step:", "", "\n".join(physics_lines)]
-    report += ["", "Where a single-env step goes (µs, each part timed alone, the fastest of 5 runs).  `MechEnv.step` is the compiled "
-               "driver's kernel (control, the fast path's physics, reward, memory, termination, invariants, observation: the task's "
-               "formulas, `mech_envs/envs/task.py`) plus turning its numbers into the step's values and info dict; `MechEnv.reset` is "
-               "the draws plus the compiled start; the last rows are the same step on the numpy reference driver and "
-               f"Gymnasium's wrappers.  For scale, CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs "
-               "through gym.make:", "", "\n".join(breakdown_lines)]
+        report += [
+            "",
+            f"Memory of a native vector env with N = {args.memory_envs:,} after reset and 5 steps (peak RSS of a fresh process; "
+            "the imports alone take the second column):",
+            "",
+            "| id | peak RSS | of which imports | env-steps/s at that N |",
+            "|---|---|---|---|",
+            "\n".join(mem_lines),
+        ]
+    report += [
+        "",
+        "The physics alone at N = 4096 (one control step of every row: `System.integrate` on the fast path, "
+        "`System.integrate_reference` in numpy; rows/s), against the whole vector env step:",
+        "",
+        "\n".join(physics_lines),
+    ]
+    report += [
+        "",
+        "Where a single-env step goes (µs, each part timed alone, the fastest of 5 runs).  `MechEnv.step` is the compiled "
+        "driver's kernel (control, the fast path's physics, reward, memory, termination, invariants, observation: the task's "
+        "formulas, `mech_envs/envs/task.py`) plus turning its numbers into the step's values and info dict; `MechEnv.reset` is "
+        "the draws plus the compiled start; the last rows are the same step on the numpy reference driver and "
+        f"Gymnasium's wrappers.  For scale, CartPole-v1's whole step takes {cart_raw:.1f} µs unwrapped and {cart_wrapped:.1f} µs "
+        "through gym.make:",
+        "",
+        "\n".join(breakdown_lines),
+    ]
     if sb3_lines:
-        report += ["", "SB3 PPO end to end (n_steps 256, batch 256, 4 epochs, one torch thread, 8192 steps after 2048 of "
-                   "warm-up; env-steps/s): with the env this fast the learner is the bottleneck.", "", "\n".join(sb3_lines)]
+        report += [
+            "",
+            "SB3 PPO end to end (n_steps 256, batch 256, 4 epochs, one torch thread, 8192 steps after 2048 of "
+            "warm-up; env-steps/s): with the env this fast the learner is the bottleneck.",
+            "",
+            "\n".join(sb3_lines),
+        ]
     if compile_lines:
-        report += ["", "First use of the compiled kernels: the first reset and step of each id in a fresh process, in order (a kernel "
-                   "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
-                   "numba's own start-up):", "", "\n".join(compile_lines)]
+        report += [
+            "",
+            "First use of the compiled kernels: the first reset and step of each id in a fresh process, in order (a kernel "
+            "compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm load is "
+            "numba's own start-up):",
+            "",
+            "\n".join(compile_lines),
+        ]
     text = "\n".join(report)
     print("\n" + text)
     if args.markdown:

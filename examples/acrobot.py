@@ -33,16 +33,37 @@ def model() -> LagrangianModel:
     joint = (l1 * sp.sin(theta1), -l1 * sp.cos(theta1))
     c2 = (joint[0] + lc2 * sp.sin(theta1 + theta2), joint[1] - lc2 * sp.cos(theta1 + theta2))
     speed2 = lambda p: p[0].diff(t) ** 2 + p[1].diff(t) ** 2  # noqa: E731
-    T = m1 * speed2(c1) / 2 + I1 * theta1.diff(t) ** 2 / 2 + m2 * speed2(c2) / 2 + I2 * (theta1 + theta2).diff(t) ** 2 / 2
+    T = (
+        m1 * speed2(c1) / 2
+        + I1 * theta1.diff(t) ** 2 / 2
+        + m2 * speed2(c2) / 2
+        + I2 * (theta1 + theta2).diff(t) ** 2 / 2
+    )
     V = m1 * g * c1[1] + m2 * g * c2[1]
     return LagrangianModel(T=T, V=V, coordinates=[theta1, theta2], time=t)
 
 
 def register_env() -> None:
-    register(ENV_ID, model(), max_episode_steps=500, parameters=PARAMETERS, actuated=[theta2], max_force=1.0, angular=[theta1, theta2],
-             target=[float(sp.pi), 0.0, 0.0, 0.0], initial_state=[0.0, 0.0, 0.0, 0.0], state_cost=[1.0, 1.0, 0.0, 0.0], reward="quadratic", action_cost=0.0,
-             terminate=tip_height().subs(l1, PARAMETERS[l1]) > 1.0, initial_noise=0.1, velocity_scale=4 * float(sp.pi), dt=0.2,
-             substeps=4, success_tolerance=[3.2, 3.2, 100.0, 100.0])
+    register(
+        ENV_ID,
+        model(),
+        max_episode_steps=500,
+        parameters=PARAMETERS,
+        actuated=[theta2],
+        max_force=1.0,
+        angular=[theta1, theta2],
+        target=[float(sp.pi), 0.0, 0.0, 0.0],
+        initial_state=[0.0, 0.0, 0.0, 0.0],
+        state_cost=[1.0, 1.0, 0.0, 0.0],
+        reward="quadratic",
+        action_cost=0.0,
+        terminate=tip_height().subs(l1, PARAMETERS[l1]) > 1.0,
+        initial_noise=0.1,
+        velocity_scale=4 * float(sp.pi),
+        dt=0.2,
+        substeps=4,
+        success_tolerance=[3.2, 3.2, 100.0, 100.0],
+    )
 
 
 register_env()

@@ -19,21 +19,45 @@ ENV_ID = "examples/CartPoleFromTV-v0"
 t = sp.symbols("t")
 M, m, l, g = sp.symbols("M m l g", positive=True)
 x, theta = sp.Function("x")(t), sp.Function("theta")(t)
-PARAMETERS = {M: 1.0, m: 0.1, l: 0.5, g: 9.8}  # Gymnasium's masscart, masspole, length (half), gravity
+PARAMETERS = {
+    M: 1.0,
+    m: 0.1,
+    l: 0.5,
+    g: 9.8,
+}  # Gymnasium's masscart, masspole, length (half), gravity
 
 
 def model() -> LagrangianModel:
     pole_x, pole_y = x + l * sp.sin(theta), l * sp.cos(theta)  # the pole's centre
-    T = M * x.diff(t) ** 2 / 2 + m * (pole_x.diff(t) ** 2 + pole_y.diff(t) ** 2) / 2 + (m * l**2 / 3) * theta.diff(t) ** 2 / 2
+    T = (
+        M * x.diff(t) ** 2 / 2
+        + m * (pole_x.diff(t) ** 2 + pole_y.diff(t) ** 2) / 2
+        + (m * l**2 / 3) * theta.diff(t) ** 2 / 2
+    )
     V = m * g * pole_y
     return LagrangianModel(T=T, V=V, coordinates=[x, theta], time=t)
 
 
 def register_env() -> None:
-    register(ENV_ID, model(), max_episode_steps=500, parameters=PARAMETERS, actuated=[x], max_force=10.0, angular=[theta],
-             zero_direction={x: "down", theta: "up"}, reward="alive", state_cost=0.0, action_cost=0.0,
-             bounds={x: (-2.4, 2.4)}, terminate=sp.Abs(theta) > 12 * sp.pi / 180, initial_noise=0.05, dt=0.02, substeps=1,
-             success_tolerance=[2.4, 0.21, 10.0, 10.0])
+    register(
+        ENV_ID,
+        model(),
+        max_episode_steps=500,
+        parameters=PARAMETERS,
+        actuated=[x],
+        max_force=10.0,
+        angular=[theta],
+        zero_direction={x: "down", theta: "up"},
+        reward="alive",
+        state_cost=0.0,
+        action_cost=0.0,
+        bounds={x: (-2.4, 2.4)},
+        terminate=sp.Abs(theta) > 12 * sp.pi / 180,
+        initial_noise=0.05,
+        dt=0.02,
+        substeps=1,
+        success_tolerance=[2.4, 0.21, 10.0, 10.0],
+    )
 
 
 register_env()

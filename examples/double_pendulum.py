@@ -21,8 +21,16 @@ x2, y2 = x1 + sp.sin(th2), y1 - sp.cos(th2)  # the second bob, hung from the fir
 T = (x1.diff(t) ** 2 + y1.diff(t) ** 2 + x2.diff(t) ** 2 + y2.diff(t) ** 2) / 2
 V = g * (y1 + y2)
 model = LagrangianModel(T=T, V=V, coordinates=[th1, th2], time=t)
-register(ENV_ID, model, max_episode_steps=200, actuated=[th1], max_force=10.0, angular=[th1, th2],
-         initial_noise=[1.0, 1.0, 0.5, 0.5], velocity_scale=5.0)
+register(
+    ENV_ID,
+    model,
+    max_episode_steps=200,
+    actuated=[th1],
+    max_force=10.0,
+    angular=[th1, th2],
+    initial_noise=[1.0, 1.0, 0.5, 0.5],
+    velocity_scale=5.0,
+)
 
 
 def main(timesteps: int = 50_000, episodes: int = 10, seed: int = 0) -> dict:

@@ -31,11 +31,27 @@ def model() -> LagrangianModel:
 
 
 def register_env() -> None:
-    register(ENV_ID, model(), max_episode_steps=500, parameters=PARAMETERS, actuated=[x], max_force=20.0, angular=[phi1, phi2],
-             zero_direction={phi1: "up", phi2: "up"}, reward="alive", tolerance=1.0, state_cost=[0.1, 1.0, 1.0, 0.01, 0.01, 0.01],
-             action_cost=0.001, bounds={x: (-3.0, 3.0)}, terminate=sp.Or(sp.Abs(phi1) > 0.3, sp.Abs(phi2) > 0.3),
-             initial_noise=[0.1, 0.05, 0.05, 0.05, 0.05, 0.05], velocity_scale=2.0, dt=0.02, substeps=2,
-             success_tolerance=[3.0, 0.3, 0.3, 100.0, 100.0, 100.0])
+    register(
+        ENV_ID,
+        model(),
+        max_episode_steps=500,
+        parameters=PARAMETERS,
+        actuated=[x],
+        max_force=20.0,
+        angular=[phi1, phi2],
+        zero_direction={phi1: "up", phi2: "up"},
+        reward="alive",
+        tolerance=1.0,
+        state_cost=[0.1, 1.0, 1.0, 0.01, 0.01, 0.01],
+        action_cost=0.001,
+        bounds={x: (-3.0, 3.0)},
+        terminate=sp.Or(sp.Abs(phi1) > 0.3, sp.Abs(phi2) > 0.3),
+        initial_noise=[0.1, 0.05, 0.05, 0.05, 0.05, 0.05],
+        velocity_scale=2.0,
+        dt=0.02,
+        substeps=2,
+        success_tolerance=[3.0, 0.3, 0.3, 100.0, 100.0, 100.0],
+    )
 
 
 register_env()

@@ -19,4 +19,5 @@ def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, **en
 
     return make(env_id, n_envs, seed=seed, **env_kwargs)
 
+
 register_envs()

@@ -37,7 +37,9 @@ from mech_envs.formula import formula
 
 def cache_directory() -> pathlib.Path:
     """Where generated modules live: ``$MECH_ENVS_CACHE/generated`` (default ``~/.cache/mech_envs``)."""
-    root = os.environ.get("MECH_ENVS_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "mech_envs")
+    root = os.environ.get("MECH_ENVS_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "mech_envs"
+    )
     return pathlib.Path(root) / "generated"
 
 
@@ -63,7 +65,9 @@ def load(key: str, make_source) -> types.ModuleType:
         os.replace(partial, path)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # before executing: numba and pickle find the functions by module name
+    sys.modules[name] = (
+        module  # before executing: numba and pickle find the functions by module name
+    )
     spec.loader.exec_module(module)
     return module
 
@@ -74,7 +78,9 @@ class Printer(NumPyPrinter):
     product avoids ``pow`` on a negative base)."""
 
     def __init__(self):
-        super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
+        super().__init__(
+            {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
+        )
 
     def _logical(self, name, args):
         """``numpy.logical_<name>`` nested pairwise (numba compiles the ufunc, not its ``reduce``)."""
@@ -101,10 +107,17 @@ class Printer(NumPyPrinter):
         return super()._print_Pow(expr, rational=rational)
 
 
-def straight_line(outputs: list[tuple[str, sp.Expr]], indent: str = "    ", prefix: str = "c") -> list[str]:
+def straight_line(
+    outputs: list[tuple[str, sp.Expr]], indent: str = "    ", prefix: str = "c"
+) -> list[str]:
     """Assignments computing each ``(target, expression)``, common subexpressions first."""
     printer = Printer()
-    replacements, reduced = sp.cse([e for _, e in outputs], symbols=sp.numbered_symbols(prefix), optimizations="basic")
+    replacements, reduced = sp.cse(
+        [e for _, e in outputs], symbols=sp.numbered_symbols(prefix), optimizations="basic"
+    )
     lines = [f"{indent}{symbol} = {printer.doprint(value)}" for symbol, value in replacements]
-    lines += [f"{indent}{target} = {printer.doprint(value)}" for (target, _), value in zip(outputs, reduced)]
+    lines += [
+        f"{indent}{target} = {printer.doprint(value)}"
+        for (target, _), value in zip(outputs, reduced)
+    ]
     return lines

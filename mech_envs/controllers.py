@@ -11,15 +11,19 @@ import gymnasium as gym
 import numpy as np
 
 from mech_envs import rotations
-from mech_envs.envs.kepler_transfer import KeplerTransferEnv
-from mech_envs.envs.three_body_station_keeping import ThreeBodyStationKeepingEnv
-from mech_envs.envs.three_body_transfer import ThreeBodyTransferEnv
-from mech_envs.envs.spherical_pendulum import SphericalPendulumEnv
-from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
 from mech_envs.envs.heavy_top import HeavyTopEnv
 from mech_envs.envs.intermediate_axis import IntermediateAxisEnv
+from mech_envs.envs.kepler_transfer import KeplerTransferEnv
 from mech_envs.envs.nutation_damping import NutationDampingEnv
-from mech_envs.systems.gravitation import collinear_linearisation, eccentricity_vector, periapsis_distance
+from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
+from mech_envs.envs.spherical_pendulum import SphericalPendulumEnv
+from mech_envs.envs.three_body_station_keeping import ThreeBodyStationKeepingEnv
+from mech_envs.envs.three_body_transfer import ThreeBodyTransferEnv
+from mech_envs.systems.gravitation import (
+    collinear_linearisation,
+    eccentricity_vector,
+    periapsis_distance,
+)
 
 
 class Controller:
@@ -32,7 +36,9 @@ class Controller:
         raise NotImplementedError
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        return np.clip(self(np.asarray(observation, dtype=np.float64)), -1.0, 1.0).astype(np.float32), state
+        return np.clip(self(np.asarray(observation, dtype=np.float64)), -1.0, 1.0).astype(
+            np.float32
+        ), state
 
 
 class IntermediateAxisPD(Controller):
@@ -80,7 +86,11 @@ class HeavyTopPD(Controller):
     def __init__(self, env, tilt_gain: float = 3.0, damping: float | None = None):
         super().__init__(env)
         self.tilt_gain = tilt_gain
-        self.damping = 20.0 * 0.5 * (self.env.system.inertia[0] + self.env.system.inertia[1]) if damping is None else damping
+        self.damping = (
+            20.0 * 0.5 * (self.env.system.inertia[0] + self.env.system.inertia[1])
+            if damping is None
+            else damping
+        )
 
     def __call__(self, obs):
         e = self.env
@@ -111,7 +121,9 @@ class SlidingWedgePD(Controller):
         return np.clip(accel / max(e.max_accel, 1e-12), -1.0, 1.0)
 
 
-def lqr_gains_inverted(a: float, b: float, q_position: float, q_rate: float, r: float) -> tuple[float, float]:
+def lqr_gains_inverted(
+    a: float, b: float, q_position: float, q_rate: float, r: float
+) -> tuple[float, float]:
     """LQR gains ``u = -(k1 x + k2 x')`` for ``x'' = a x + b u`` and cost ``∫ q1 x² + q2 x'² + r u²``.
 
     Closed form of the Riccati solution by spectral factorisation: the closed loop
@@ -134,12 +146,22 @@ class SphericalPendulumSwingUp(Controller):
     inverted pendulums, each with the LQR gains of :func:`lqr_gains_inverted`.
     """
 
-    def __init__(self, env, pump_gain: float = 5.0, spin_gain: float = 4.0, balance_angle: float = 0.5,
-                 q_position: float = 1.0, q_rate: float = 0.1, r: float = 0.01):
+    def __init__(
+        self,
+        env,
+        pump_gain: float = 5.0,
+        spin_gain: float = 4.0,
+        balance_angle: float = 0.5,
+        q_position: float = 1.0,
+        q_rate: float = 0.1,
+        r: float = 0.01,
+    ):
         super().__init__(env)
         self.pump_gain, self.spin_gain, self.balance_angle = pump_gain, spin_gain, balance_angle
         s = self.env.system
-        self.k1, self.k2 = lqr_gains_inverted(s.gravity / s.length, 1.0 / (s.mass * s.length), q_position, q_rate, r)
+        self.k1, self.k2 = lqr_gains_inverted(
+            s.gravity / s.length, 1.0 / (s.mass * s.length), q_position, q_rate, r
+        )
 
     def __call__(self, obs):
         e = self.env
@@ -148,12 +170,28 @@ class SphericalPendulumSwingUp(Controller):
         omega = obs[..., 3:] * e.natural_rate
         r = n * s.length
         v = rotations.cross(omega, r)
-        energy = 0.5 * s.mass * np.sum(v * v, axis=-1, keepdims=True) + s.mass * s.gravity * (s.length + r[..., 2:3])
+        energy = 0.5 * s.mass * np.sum(v * v, axis=-1, keepdims=True) + s.mass * s.gravity * (
+            s.length + r[..., 2:3]
+        )
         upright_energy = 2.0 * s.mass * s.gravity * s.length
         lz = s.mass * (r[..., 0:1] * v[..., 1:2] - r[..., 1:2] * v[..., 0:1])
         scale = upright_energy  # makes the gains dimensionless
-        pump = self.pump_gain * e.max_torque * (upright_energy - energy) / scale * omega[..., :2] / e.natural_rate
-        spin = self.spin_gain * e.max_torque * lz / (s.mass * s.length**2 * e.natural_rate) * n[..., 2:3] * n[..., :2]
+        pump = (
+            self.pump_gain
+            * e.max_torque
+            * (upright_energy - energy)
+            / scale
+            * omega[..., :2]
+            / e.natural_rate
+        )
+        spin = (
+            self.spin_gain
+            * e.max_torque
+            * lz
+            / (s.mass * s.length**2 * e.natural_rate)
+            * n[..., 2:3]
+            * n[..., :2]
+        )
         swing = pump + spin
         # balance: x'' = (g/l) x + τy/(m l), y'' = (g/l) y - τx/(m l)
         tau_y = -(self.k1 * r[..., 0:1] + self.k2 * v[..., 0:1])
@@ -164,7 +202,14 @@ class SphericalPendulumSwingUp(Controller):
         return np.clip(torque / max(e.max_torque, 1e-12), -1.0, 1.0)
 
 
-def element_feedback(r: np.ndarray, v: np.ndarray, gamma: float, a_target: float, e_target: float, e_weight: float = 1.0):
+def element_feedback(
+    r: np.ndarray,
+    v: np.ndarray,
+    gamma: float,
+    a_target: float,
+    e_target: float,
+    e_weight: float = 1.0,
+):
     """Steepest-descent thrust direction for ``V = (a*/a - 1)² + e_weight (e - e*)²`` about a mass ``gamma``.
 
     Thrust changes only the velocity, so ``dV/dt = ∇_v V · a_thrust``: the direction ``-∇_v V``
@@ -173,6 +218,7 @@ def element_feedback(r: np.ndarray, v: np.ndarray, gamma: float, a_target: float
     differences of :func:`eccentricity_vector`, the map the tasks score with.
     Returns the unit direction (..., 3) and V (...,).
     """
+
     def lyapunov(velocity):
         e = np.linalg.norm(eccentricity_vector(r, velocity, gamma), axis=-1)
         inverse_a = 2.0 / np.linalg.norm(r, axis=-1) - np.sum(velocity**2, axis=-1) / gamma
@@ -199,7 +245,10 @@ class KeplerElementFeedback(Controller):
     def __call__(self, obs):
         e = self.env
         a_star = e.target_orbit[0]
-        r = np.stack([(obs[..., 0] + 1.0) * a_star, np.zeros_like(obs[..., 0]), obs[..., 1] * a_star], axis=-1)
+        r = np.stack(
+            [(obs[..., 0] + 1.0) * a_star, np.zeros_like(obs[..., 0]), obs[..., 1] * a_star],
+            axis=-1,
+        )
         v = obs[..., 2:5] * e.speed_scale
         return element_feedback(r, v, e.system.gamma, *e.target_orbit, self.e_weight)[0]
 
@@ -222,7 +271,13 @@ class StationKeepingLQR(Controller):
     ``B = [0; I]``.  Weights: position offsets of one ``radius`` and thrust of ``max_thrust`` cost the
     same at ``thrust_weight = 1``; the saturated law still holds the default task (see the tests)."""
 
-    def __init__(self, env, position_weight: float = 1.0, velocity_weight: float = 0.0, thrust_weight: float = 1.0):
+    def __init__(
+        self,
+        env,
+        position_weight: float = 1.0,
+        velocity_weight: float = 0.0,
+        thrust_weight: float = 1.0,
+    ):
         super().__init__(env)
         e = self.env
         a = collinear_linearisation(e.mu)
@@ -233,7 +288,9 @@ class StationKeepingLQR(Controller):
 
     def __call__(self, obs):
         e = self.env
-        x = np.concatenate([obs[..., :3] * e.radius, obs[..., 3:] * e.radius], axis=-1)  # nondimensional offsets
+        x = np.concatenate(
+            [obs[..., :3] * e.radius, obs[..., 3:] * e.radius], axis=-1
+        )  # nondimensional offsets
         thrust = -x @ self.gain.T * e.mean_motion**2
         return thrust / e.max_thrust
 
@@ -259,8 +316,17 @@ class JacobiTransfer(Controller):
     craft by one lunar radius in 0.3 time units).
     """
 
-    def __init__(self, env, neck_opening: float = 0.12, brake_radius: float = 0.15, orbit_radius: float = 0.05,
-                 e_weight: float = 4.0, deadband: float = 0.02, watch_radius: float = 0.4, safe_periapsis: float = 0.015):
+    def __init__(
+        self,
+        env,
+        neck_opening: float = 0.12,
+        brake_radius: float = 0.15,
+        orbit_radius: float = 0.05,
+        e_weight: float = 4.0,
+        deadband: float = 0.02,
+        watch_radius: float = 0.4,
+        safe_periapsis: float = 0.015,
+    ):
         super().__init__(env)
         self.watch_radius = watch_radius
         self.safe_periapsis = safe_periapsis
@@ -277,24 +343,39 @@ class JacobiTransfer(Controller):
         # Moon-relative inertial velocity in co-rotating axes: ẋ + ω x (ρ - ρ_Moon), ω = n ẑ
         moon_velocity = rho_dot + np.cross(np.array([0.0, 0.0, e.mean_motion]), moon)
         escape = rho_dot / np.maximum(np.linalg.norm(rho_dot, axis=-1, keepdims=True), 1e-12)
-        capture, lyapunov = element_feedback(moon, moon_velocity, e.system.gm[1], self.orbit_radius, 0.0, self.e_weight)
+        capture, lyapunov = element_feedback(
+            moon, moon_velocity, e.system.gm[1], self.orbit_radius, 0.0, self.e_weight
+        )
         near_moon = np.linalg.norm(moon, axis=-1, keepdims=True) < self.brake_radius
-        burn_out = (rho[..., :1] < e.l1[0]) & (jacobi > -self.neck_opening)  # on the Earth's side of L1
+        burn_out = (rho[..., :1] < e.l1[0]) & (
+            jacobi > -self.neck_opening
+        )  # on the Earth's side of L1
         burn_in = near_moon & (lyapunov[..., None] > self.deadband)
         thrust = np.where(burn_out, escape, 0.0) + np.where(burn_in, capture, 0.0)
         distance = np.linalg.norm(moon, axis=-1, keepdims=True)
         approaching = np.sum(moon * moon_velocity, axis=-1, keepdims=True) < 0
-        low = periapsis_distance(moon, moon_velocity, e.system.gm[1])[..., None] < self.safe_periapsis
+        low = (
+            periapsis_distance(moon, moon_velocity, e.system.gm[1])[..., None] < self.safe_periapsis
+        )
         h = np.cross(moon, moon_velocity)
-        h = np.where(np.linalg.norm(h, axis=-1, keepdims=True) > 1e-12, h, np.array([0.0, 0.0, 1.0]))  # head-on: any normal
+        h = np.where(
+            np.linalg.norm(h, axis=-1, keepdims=True) > 1e-12, h, np.array([0.0, 0.0, 1.0])
+        )  # head-on: any normal
         sideways = np.cross(h, moon)
         sideways /= np.maximum(np.linalg.norm(sideways, axis=-1, keepdims=True), 1e-300)
         return np.where((distance < self.watch_radius) & approaching & low, sideways, thrust)
 
 
-_CONTROLLERS = {IntermediateAxisEnv: IntermediateAxisPD, NutationDampingEnv: NutationDampingPD, HeavyTopEnv: HeavyTopPD,
-                SlidingWedgeEnv: SlidingWedgePD, SphericalPendulumEnv: SphericalPendulumSwingUp, KeplerTransferEnv: KeplerElementFeedback, ThreeBodyStationKeepingEnv: StationKeepingLQR,
-                ThreeBodyTransferEnv: JacobiTransfer}
+_CONTROLLERS = {
+    IntermediateAxisEnv: IntermediateAxisPD,
+    NutationDampingEnv: NutationDampingPD,
+    HeavyTopEnv: HeavyTopPD,
+    SlidingWedgeEnv: SlidingWedgePD,
+    SphericalPendulumEnv: SphericalPendulumSwingUp,
+    KeplerTransferEnv: KeplerElementFeedback,
+    ThreeBodyStationKeepingEnv: StationKeepingLQR,
+    ThreeBodyTransferEnv: JacobiTransfer,
+}
 
 
 def classical_controller(env: gym.Env, **gains) -> Controller:

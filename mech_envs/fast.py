@@ -40,7 +40,11 @@ except ImportError:  # numba is optional: everything works, slower, on the refer
     numba = None
 
 #: use the compiled kernels where a system has one
-ENABLED: bool = numba is not None and os.environ.get("MECH_ENVS_FAST", "1") not in ("0", "false", "False")
+ENABLED: bool = numba is not None and os.environ.get("MECH_ENVS_FAST", "1") not in (
+    "0",
+    "false",
+    "False",
+)
 
 
 def njit(function):

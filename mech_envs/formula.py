@@ -35,11 +35,14 @@ def formula(function=None, *, inline: bool = False):
     if function is None:
         return functools.partial(formula, inline=inline)
     if numba is not None:
+
         @functools.wraps(function)
         def typer(*args, **kwargs):
             return function
 
-        numba.extending.overload(function, inline="always" if inline else "never", jit_options={"error_model": "numpy"})(typer)
+        numba.extending.overload(
+            function, inline="always" if inline else "never", jit_options={"error_model": "numpy"}
+        )(typer)
     return function
 
 
@@ -79,6 +82,7 @@ def get3(record, index):
 
 
 if numba is not None:
+
     @numba.extending.overload(where, jit_options={"error_model": "numpy"})
     def _where(condition, if_true, if_false):
         def branch(condition, if_true, if_false):
@@ -98,19 +102,3 @@ if numba is not None:
 
     for _function in (clip, norm3, put3, get3):
         formula(_function)
-
-
-def routine(function):
-    """A formula that numba compiles once per signature and *calls* (LLVM still inlines it where that
-    pays), instead of inlining its IR into every caller as :func:`formula` does.  For the large ones
-    that several formulas call (the gravitation tasks' conic, synodic frame, Jacobi constant):
-    numba's IR inlining grows superlinearly with the size of the inlined code — the three-body
-    tasks' kernels took 12 minutes to compile with their geometry as formulas, seconds with it as
-    routines — at no measurable cost per step.  The numpy path runs the plain function."""
-    if numba is not None:
-        @functools.wraps(function)
-        def typer(*args, **kwargs):
-            return function
-
-        numba.extending.overload(function, inline="never")(typer)
-    return function

@@ -7,7 +7,7 @@ state of shape ``(n,)`` and a batch of shape ``(B, n)`` run through the same cod
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -23,7 +23,9 @@ def rk4_step(f: Derivative, state: np.ndarray, control: np.ndarray, h: float) ->
     return state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-def rk4(f: Derivative, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+def rk4(
+    f: Derivative, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1
+) -> np.ndarray:
     """Advance ``state`` by ``dt`` in ``substeps`` RK4 steps, control constant over ``dt``."""
     h = dt / substeps
     for _ in range(substeps):

@@ -54,7 +54,9 @@ from mech_envs.systems.base import System
 def _expression(name: str, value) -> sp.Expr:
     """A sympy expression; strings are refused (they would have to be parsed, i.e. evaluated)."""
     if isinstance(value, str):
-        raise TypeError(f"{name} must be a sympy expression, not a string: build it with sympy objects (strings are never evaluated)")
+        raise TypeError(
+            f"{name} must be a sympy expression, not a string: build it with sympy objects (strings are never evaluated)"
+        )
     if isinstance(value, (int, float)):
         return sp.Float(value) if isinstance(value, float) else sp.Integer(value)
     if not isinstance(value, sp.Expr):
@@ -89,13 +91,17 @@ class LagrangianModel:
             raise ValueError("coordinates must name at least one generalised coordinate")
         for q in self.coordinates:
             if not (isinstance(q, AppliedUndef) and q.args == (time,)):
-                raise ValueError(f"each coordinate must be an undefined function of time alone, like sp.Function('q')({time}); got {q!r}")
+                raise ValueError(
+                    f"each coordinate must be an undefined function of time alone, like sp.Function('q')({time}); got {q!r}"
+                )
         if len(set(self.coordinates)) != len(self.coordinates):
             raise ValueError(f"coordinates must be distinct, got {self.coordinates}")
         self.driven = list(driven)
         for q in self.driven:
             if q not in self.coordinates:
-                raise ValueError(f"driven coordinate {q!r} is not one of the coordinates {self.coordinates}")
+                raise ValueError(
+                    f"driven coordinate {q!r} is not one of the coordinates {self.coordinates}"
+                )
         self.free = [q for q in self.coordinates if q not in self.driven]
         if not self.free:
             raise ValueError("at least one coordinate must be free (not driven)")
@@ -108,15 +114,23 @@ class LagrangianModel:
         for name, expr in (("T", self.T), ("V", self.V)):
             stray = {f for f in expr.atoms(AppliedUndef) if f not in self.coordinates}
             if stray:
-                raise ValueError(f"{name} contains functions {sorted(map(str, stray))} that are not coordinates")
+                raise ValueError(
+                    f"{name} contains functions {sorted(map(str, stray))} that are not coordinates"
+                )
         if any(s in self._L.free_symbols for s in self._qdd.values()):
-            raise ValueError("T and V may depend on coordinates and velocities only, not on accelerations")
+            raise ValueError(
+                "T and V may depend on coordinates and velocities only, not on accelerations"
+            )
         mass = self._mass_matrix_symbols
         velocities = set(self._qd.values())
         if any(velocities & set(entry.free_symbols) for entry in mass):
-            raise ValueError("T must be at most quadratic in the velocities (its Hessian in q' depends on q')")
+            raise ValueError(
+                "T must be at most quadratic in the velocities (its Hessian in q' depends on q')"
+            )
         if self._identically_singular(mass):
-            raise ValueError("the mass matrix ∂²T/∂q'∂q' of the free coordinates is singular: T misses a coordinate's velocity")
+            raise ValueError(
+                "the mass matrix ∂²T/∂q'∂q' of the free coordinates is singular: T misses a coordinate's velocity"
+            )
 
     @staticmethod
     def _identically_singular(mass: sp.Matrix) -> bool:
@@ -128,7 +142,10 @@ class LagrangianModel:
         function = sp.lambdify(symbols, mass, "numpy")
         for _ in range(3):
             value = np.asarray(function(*rng.uniform(0.3, 1.7, len(symbols))), dtype=np.float64)
-            if abs(np.linalg.det(value)) > 1e-9 * max(1.0, float(np.abs(value).max())) ** value.shape[0]:
+            if (
+                abs(np.linalg.det(value))
+                > 1e-9 * max(1.0, float(np.abs(value).max())) ** value.shape[0]
+            ):
                 return False
         return sp.simplify(mass.det()) == 0
 
@@ -161,18 +178,31 @@ class LagrangianModel:
     @cached_property
     def _mass_matrix_symbols(self) -> sp.Matrix:
         """``M_ij = ∂²L/∂q_i'∂q_j'`` over the free coordinates."""
-        return sp.Matrix([[sp.diff(self._momenta_symbols[i], self._qd[j]) for j in self.free] for i in self.free])
+        return sp.Matrix(
+            [[sp.diff(self._momenta_symbols[i], self._qd[j]) for j in self.free] for i in self.free]
+        )
 
     @cached_property
     def _lagrange_terms(self):
         """``(M_ff, M_fd, b_f)``: Lagrange's equations read ``M_ff q_f'' + M_fd u_d + b_f = Q_f``."""
         t = self.time
-        m_fd = sp.Matrix([[sp.diff(self._momenta_symbols[i], self._qd[j]) for j in self.driven] for i in self.free]) if self.driven else None
+        m_fd = (
+            sp.Matrix(
+                [
+                    [sp.diff(self._momenta_symbols[i], self._qd[j]) for j in self.driven]
+                    for i in self.free
+                ]
+            )
+            if self.driven
+            else None
+        )
         b = []
         for i in self.free:
             p = self._momenta_symbols[i]
             # the velocity-dependent part of d/dt (∂L/∂q_i'), then minus ∂L/∂q_i
-            dp_dt = sum(sp.diff(p, self._q[j]) * self._qd[j] for j in self.coordinates) + sp.diff(p, t)
+            dp_dt = sum(sp.diff(p, self._q[j]) * self._qd[j] for j in self.coordinates) + sp.diff(
+                p, t
+            )
             b.append(dp_dt - sp.diff(self._L, self._q[i]))
         return self._mass_matrix_symbols, m_fd, sp.Matrix(b)
 
@@ -187,9 +217,18 @@ class LagrangianModel:
         t = self.time
         out = []
         for q in self.free:
-            lhs = sp.diff(self._momenta_symbols[q], t)  # explicit part only; add the chain rule below
-            lhs = sum(sp.diff(self._momenta_symbols[q], self._q[j]) * self._qd[j] + sp.diff(self._momenta_symbols[q], self._qd[j]) * self._qdd[j]
-                      for j in self.coordinates) + lhs - sp.diff(self._L, self._q[q])
+            lhs = sp.diff(
+                self._momenta_symbols[q], t
+            )  # explicit part only; add the chain rule below
+            lhs = (
+                sum(
+                    sp.diff(self._momenta_symbols[q], self._q[j]) * self._qd[j]
+                    + sp.diff(self._momenta_symbols[q], self._qd[j]) * self._qdd[j]
+                    for j in self.coordinates
+                )
+                + lhs
+                - sp.diff(self._L, self._q[q])
+            )
             out.append(sp.Eq(sp.simplify(self._to_functions(lhs)), self.generalized_forces[q]))
         return out
 
@@ -263,10 +302,18 @@ class LagrangianModel:
     def hamilton_equations(self) -> list[sp.Eq]:
         """The 2n first-order equations ``q' = ∂H/∂p``, ``p' = -∂H/∂q + Q`` (notes eq. 2)."""
         h, p_sym = self._hamiltonian_symbols
-        back = lambda e: self._to_functions(e).xreplace({p_sym[q]: self.momenta[q] for q in self.free})  # noqa: E731
+
+        def back(e):
+            return self._to_functions(e).xreplace({p_sym[q]: self.momenta[q] for q in self.free})
+
         t = self.time
         out = [sp.Eq(q.diff(t), back(sp.diff(h, p_sym[q]))) for q in self.free]
-        out += [sp.Eq(self.momenta[q].diff(t), back(-sp.diff(h, self._q[q])) + self.generalized_forces[q]) for q in self.free]
+        out += [
+            sp.Eq(
+                self.momenta[q].diff(t), back(-sp.diff(h, self._q[q])) + self.generalized_forces[q]
+            )
+            for q in self.free
+        ]
         return out
 
     # ----- numerics ---------------------------------------------------------------------------
@@ -303,10 +350,21 @@ class LagrangianModel:
 
         actuated = list(self.free if actuated is None else actuated)
         if terminate is not None and not isinstance(terminate, (sp.Basic, bool)):
-            raise TypeError(f"terminate must be a sympy condition (e.g. sp.Abs(x) > 2.4), got {type(terminate).__name__}")
+            raise TypeError(
+                f"terminate must be a sympy condition (e.g. sp.Abs(x) > 2.4), got {type(terminate).__name__}"
+            )
         names = self.parameter_names()
-        key = codegen.key_of("lagrangian formulas v5", self.T, self.V, tuple(self.coordinates), tuple(self.driven), self.time,
-                             tuple(actuated), terminate if terminate is not None else "none", tuple(names))
+        key = codegen.key_of(
+            "lagrangian formulas v5",
+            self.T,
+            self.V,
+            tuple(self.coordinates),
+            tuple(self.driven),
+            self.time,
+            tuple(actuated),
+            terminate if terminate is not None else "none",
+            tuple(names),
+        )
         return codegen.load(key, lambda: self._formula_source(actuated, terminate, names, key))
 
     def conserved_under(self, actuated: Iterable) -> list:
@@ -321,8 +379,11 @@ class LagrangianModel:
         x = sp.symbols(f"x_0:{2 * n + 1}")  # q, q', t
         u = sp.symbols(f"u_0:{len(actuated) + len(self.driven) + 1}")
         p = {sp.Symbol(name): sp.Symbol(f"p_{k}") for k, name in enumerate(names)}
-        to_slots = {**{self._q[q]: x[i] for i, q in enumerate(self.coordinates)},
-                    **{self._qd[q]: x[n + i] for i, q in enumerate(self.coordinates)}, t: x[2 * n]}
+        to_slots = {
+            **{self._q[q]: x[i] for i, q in enumerate(self.coordinates)},
+            **{self._qd[q]: x[n + i] for i, q in enumerate(self.coordinates)},
+            t: x[2 * n],
+        }
         to_slots.update({s: p[sp.Symbol(str(s))] for s in self.parameter_symbols()})
 
         def slots(expr):
@@ -330,7 +391,11 @@ class LagrangianModel:
 
         def reads(symbols_used, skip=()):
             lines = [f"    x_{i} = x[{i}]" for i in range(2 * n)]
-            lines.append(f"    x_{2 * n} = x[{2 * n}]" if self.explicitly_time_dependent else f"    x_{2 * n} = 0.0")
+            lines.append(
+                f"    x_{2 * n} = x[{2 * n}]"
+                if self.explicitly_time_dependent
+                else f"    x_{2 * n} = 0.0"
+            )
             lines += [f"    p_{k} = p[{k}]" for k in range(len(names))]
             return lines
 
@@ -344,7 +409,11 @@ class LagrangianModel:
             if m_fd is not None:
                 rhs -= sum(slots(m_fd[i, d]) * driven_acc[d] for d in range(len(self.driven)))
             outputs.append((f"r_{i}", rhs))
-        lines = ["@formula", "def rates(x, u, p, dx):", f'    """q\' and q\'\' (and 1 for t) of the state record under the controls ({key})."""']
+        lines = [
+            "@formula",
+            "def rates(x, u, p, dx):",
+            f'    """q\' and q\'\' (and 1 for t) of the state record under the controls ({key})."""',
+        ]
         lines += reads(None)
         lines += [f"    u_{k} = u[{k}]" for k in range(len(actuated) + len(self.driven))]
         lines += codegen.straight_line(outputs)
@@ -370,22 +439,48 @@ class LagrangianModel:
         if self.explicitly_time_dependent:
             lines.append(f"    dx[{2 * n}] = 1.0")
         lines += ["", ""]
-        lines += ["@formula", "def energy(x, p):", '    """T + V of the state record."""'] + reads(None)
-        lines += codegen.straight_line([("e", slots(self._to_symbols(self.T + self.V)))]) + ["    return e", "", ""]
+        lines += ["@formula", "def energy(x, p):", '    """T + V of the state record."""'] + reads(
+            None
+        )
+        lines += codegen.straight_line([("e", slots(self._to_symbols(self.T + self.V)))]) + [
+            "    return e",
+            "",
+            "",
+        ]
         conserved = self.conserved_under(actuated)
-        lines += ["@formula", "def momenta(x, p, v):", '    """The momenta of the cyclic coordinates no control acts on."""'] + reads(None)
+        lines += [
+            "@formula",
+            "def momenta(x, p, v):",
+            '    """The momenta of the cyclic coordinates no control acts on."""',
+        ] + reads(None)
         if conserved:
-            lines += codegen.straight_line([(f"v[{k}]", slots(self._momenta_symbols[q])) for k, q in enumerate(conserved)])
+            lines += codegen.straight_line(
+                [(f"v[{k}]", slots(self._momenta_symbols[q])) for k, q in enumerate(conserved)]
+            )
         lines += ["", ""]
-        lines += ["@formula", "def terminate(x, p):", '    """The user\'s termination condition."""'] + reads(None)
+        lines += [
+            "@formula",
+            "def terminate(x, p):",
+            '    """The user\'s termination condition."""',
+        ] + reads(None)
         if terminate is None or terminate is sp.false or terminate is False:
             lines.append("    return False")
         else:
             condition = self._to_symbols(sp.sympify(terminate))
             lines += codegen.straight_line([("stop", slots(condition))]) + ["    return stop"]
-        return codegen.HEADER.format(what="LagrangianModel.generated", key=key) + "\n\n" + "\n".join(lines) + "\n"
+        return (
+            codegen.HEADER.format(what="LagrangianModel.generated", key=key)
+            + "\n\n"
+            + "\n".join(lines)
+            + "\n"
+        )
 
-    def to_system(self, parameters: Mapping | None = None, actuated: Iterable | None = None, form: str = "lagrangian") -> LagrangianSystem:
+    def to_system(
+        self,
+        parameters: Mapping | None = None,
+        actuated: Iterable | None = None,
+        form: str = "lagrangian",
+    ) -> LagrangianSystem:
         """A lambdified :class:`~mech_envs.systems.base.System` with numeric ``parameters``.
         Args:
             parameters: ``{symbol: value}`` for every parameter symbol of T and V.
@@ -398,7 +493,9 @@ class LagrangianModel:
         return LagrangianSystem(self, parameters or {}, actuated, form)
 
 
-def register(env_id: str, model: LagrangianModel, max_episode_steps: int = 200, **task_kwargs) -> None:
+def register(
+    env_id: str, model: LagrangianModel, max_episode_steps: int = 200, **task_kwargs
+) -> None:
     """Register ``env_id`` as a :class:`~mech_envs.envs.lagrangian_env.LagrangianEnv` of ``model`` with the
     task arguments ``task_kwargs``: then ``gym.make(env_id)``, ``gym.make_vec(env_id, n,
     vectorization_mode="vector_entry_point")``, ``mech_envs.make_sb3_vec_env(env_id, n)``, ``python -m
@@ -417,14 +514,23 @@ def register(env_id: str, model: LagrangianModel, max_episode_steps: int = 200, 
     LagrangianEnv(**kwargs).close()
     entry_point = ENTRY_POINT
     if env_id in gym.registry:
-        del gym.registry[env_id]  # registering again replaces (a re-run notebook cell, a changed model)
-    gym.register(id=env_id, entry_point=entry_point, vector_entry_point=vector_entry_point(entry_point),
-                 max_episode_steps=max_episode_steps, kwargs=kwargs)
+        del gym.registry[
+            env_id
+        ]  # registering again replaces (a re-run notebook cell, a changed model)
+    gym.register(
+        id=env_id,
+        entry_point=entry_point,
+        vector_entry_point=vector_entry_point(entry_point),
+        max_episode_steps=max_episode_steps,
+        kwargs=kwargs,
+    )
 
 
 def _batched(function, batch_shape) -> np.ndarray:
     """Stack a lambdified list of expressions on a new last axis (constants broadcast)."""
-    return np.stack([np.broadcast_to(np.asarray(v, dtype=np.float64), batch_shape) for v in function], axis=-1)
+    return np.stack(
+        [np.broadcast_to(np.asarray(v, dtype=np.float64), batch_shape) for v in function], axis=-1
+    )
 
 
 class LagrangianSystem(System):
@@ -439,7 +545,9 @@ class LagrangianSystem(System):
     Pickles by rebuilding the lambdified functions from the model.
     """
 
-    def __init__(self, model: LagrangianModel, parameters: Mapping, actuated: Iterable | None, form: str):
+    def __init__(
+        self, model: LagrangianModel, parameters: Mapping, actuated: Iterable | None, form: str
+    ):
         if form not in ("lagrangian", "hamiltonian"):
             raise ValueError(f'form must be "lagrangian" or "hamiltonian", got {form!r}')
         self.model, self.form = model, form
@@ -453,8 +561,10 @@ class LagrangianSystem(System):
             values[symbol] = v
         unknown = set(values) - model.parameter_symbols()
         if unknown:
-            raise ValueError(f"parameters names symbols that T and V do not contain: {sorted(map(str, unknown))}; "
-                             f"the model's parameters: {sorted(map(str, model.parameter_symbols()))}")
+            raise ValueError(
+                f"parameters names symbols that T and V do not contain: {sorted(map(str, unknown))}; "
+                f"the model's parameters: {sorted(map(str, model.parameter_symbols()))}"
+            )
         missing = model.parameter_symbols() - set(values)
         if missing:
             raise ValueError(f"parameters lacks values for {sorted(map(str, missing))}")
@@ -462,30 +572,42 @@ class LagrangianSystem(System):
         self.actuated = list(model.free if actuated is None else actuated)
         for q in self.actuated:
             if q not in model.free:
-                raise ValueError(f"actuated coordinate {q!r} is not a free coordinate of the model ({model.free})")
+                raise ValueError(
+                    f"actuated coordinate {q!r} is not a free coordinate of the model ({model.free})"
+                )
         if form == "hamiltonian" and model.driven:
             raise ValueError("the Hamiltonian form is built for models without driven coordinates")
         self._build()
 
     def __getstate__(self):
-        return {"model": self.model, "parameters": self.parameters, "actuated": self.actuated, "form": self.form}
+        return {
+            "model": self.model,
+            "parameters": self.parameters,
+            "actuated": self.actuated,
+            "form": self.form,
+        }
 
     def __setstate__(self, state):
         self.__init__(state["model"], state["parameters"], state["actuated"], state["form"])
 
     def _build(self) -> None:
-        model, t = self.model, self.model.time
+        model = self.model
         names = [q.func.__name__ for q in model.coordinates]
         self.time_dependent = model.explicitly_time_dependent
         second = [f"p_{n}" if (self.form == "hamiltonian") else f"{n}_dot" for n in names]
         self.state_labels = tuple(names + second + (["t"] if self.time_dependent else []))
-        self.control_labels = tuple([f"Q_{q.func.__name__}" for q in self.actuated] + [f"{q.func.__name__}_ddot" for q in model.driven])
+        self.control_labels = tuple(
+            [f"Q_{q.func.__name__}" for q in self.actuated]
+            + [f"{q.func.__name__}_ddot" for q in model.driven]
+        )
         n, nf = len(model.coordinates), len(model.free)
         self._n, self._nf = n, nf
         self._free_index = [model.coordinates.index(q) for q in model.free]
         self._driven_index = [model.coordinates.index(q) for q in model.driven]
         self._actuated_index = [model.free.index(q) for q in self.actuated]
-        self._lambdified = False  # the numpy functions are made on first use (a registered env needs none)
+        self._lambdified = (
+            False  # the numpy functions are made on first use (a registered env needs none)
+        )
 
     def _lambdify(self) -> None:
         """The model's expressions as numpy functions (sympy's lambdify): the reference path."""
@@ -495,7 +617,10 @@ class LagrangianSystem(System):
         q_sym = [model._q[q] for q in model.coordinates]
         qd_sym = [model._qd[q] for q in model.coordinates]
         subs = self.parameters
-        lam = lambda args, exprs: sp.lambdify(args, [sp.sympify(e).subs(subs) for e in exprs], "numpy", cse=True)  # noqa: E731
+
+        def lam(args, exprs):
+            return sp.lambdify(args, [sp.sympify(e).subs(subs) for e in exprs], "numpy", cse=True)
+
         if self.form == "lagrangian":
             args = q_sym + qd_sym + [t]
             m_ff, m_fd, b = model._lagrange_terms
@@ -509,7 +634,10 @@ class LagrangianSystem(System):
             h, p_sym = model._hamiltonian_symbols
             p_list = [p_sym[q] for q in model.free]
             args = q_sym + p_list + [t]
-            self._hamilton = lam(args, [sp.diff(h, p) for p in p_list] + [-sp.diff(h, model._q[q]) for q in model.free])
+            self._hamilton = lam(
+                args,
+                [sp.diff(h, p) for p in p_list] + [-sp.diff(h, model._q[q]) for q in model.free],
+            )
             self._energy_h = lam(args, [h])
             momenta = {q: p_sym[q] for q in model.cyclic_coordinates}
             jacobi = None
@@ -548,15 +676,19 @@ class LagrangianSystem(System):
             rhs = forces - _batched(self._bias(*cols), batch)
             if self._coupling is not None:
                 driven_acc = control[..., na:]
-                coupling = _batched(self._coupling(*cols), batch).reshape(batch + (nf, len(self.model.driven)))
+                coupling = _batched(self._coupling(*cols), batch).reshape(
+                    batch + (nf, len(self.model.driven))
+                )
                 rhs = rhs - np.einsum("...ij,...j->...i", coupling, driven_acc)
             mass = _batched(self._mass(*cols), batch).reshape(batch + (nf, nf))
-            free_acc = rhs / mass[..., 0] if nf == 1 else np.linalg.solve(mass, rhs[..., None])[..., 0]
+            free_acc = (
+                rhs / mass[..., 0] if nf == 1 else np.linalg.solve(mass, rhs[..., None])[..., 0]
+            )
             acc = np.zeros(batch + (n,))
             acc[..., self._free_index] = free_acc
             if self.model.driven:
                 acc[..., self._driven_index] = control[..., na:]
-            parts = [state[..., n:2 * n], acc]
+            parts = [state[..., n : 2 * n], acc]
         if self.time_dependent:
             parts.append(np.ones(batch + (1,)))
         return np.concatenate(parts, axis=-1)
@@ -566,7 +698,9 @@ class LagrangianSystem(System):
         self._lambdify()
         state = np.asarray(state, dtype=np.float64)
         batch = state.shape[:-1]
-        return _batched(self._mass(*self._columns(state)), batch).reshape(batch + (self._nf, self._nf))
+        return _batched(self._mass(*self._columns(state)), batch).reshape(
+            batch + (self._nf, self._nf)
+        )
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """T + V (J) in the Lagrangian form; H in the Hamiltonian form (the same for natural systems)."""

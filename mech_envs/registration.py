@@ -12,10 +12,19 @@ _ENVS: dict[str, tuple[str, int]] = {
     "mech_envs/NutationDamping-v0": ("mech_envs.envs.nutation_damping:NutationDampingEnv", 300),
     "mech_envs/HeavyTop-v0": ("mech_envs.envs.heavy_top:HeavyTopEnv", 400),
     "mech_envs/SlidingWedge-v0": ("mech_envs.envs.sliding_wedge:SlidingWedgeEnv", 200),
-    "mech_envs/SphericalPendulum-v0": ("mech_envs.envs.spherical_pendulum:SphericalPendulumEnv", 300),
+    "mech_envs/SphericalPendulum-v0": (
+        "mech_envs.envs.spherical_pendulum:SphericalPendulumEnv",
+        300,
+    ),
     "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.kepler_transfer:KeplerTransferEnv", 500),
-    "mech_envs/ThreeBodyStationKeeping-v0": ("mech_envs.envs.three_body_station_keeping:ThreeBodyStationKeepingEnv", 400),
-    "mech_envs/ThreeBodyTransfer-v0": ("mech_envs.envs.three_body_transfer:ThreeBodyTransferEnv", 4000),
+    "mech_envs/ThreeBodyStationKeeping-v0": (
+        "mech_envs.envs.three_body_station_keeping:ThreeBodyStationKeepingEnv",
+        400,
+    ),
+    "mech_envs/ThreeBodyTransfer-v0": (
+        "mech_envs.envs.three_body_transfer:ThreeBodyTransferEnv",
+        4000,
+    ),
 }
 
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)
@@ -25,4 +34,9 @@ def register_envs() -> None:
     """Register every id (idempotent: ids already registered are left alone)."""
     for env_id, (entry_point, steps) in _ENVS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps, vector_entry_point=vector_entry_point(entry_point))
+            gym.register(
+                id=env_id,
+                entry_point=entry_point,
+                max_episode_steps=steps,
+                vector_entry_point=vector_entry_point(entry_point),
+            )

@@ -42,10 +42,18 @@ class MechSB3VecEnv(VecEnv):
         **env_kwargs: the task's constructor arguments (including ``render_mode``).
     """
 
-    def __init__(self, task: type[MechEnv] | str, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs):
+    def __init__(
+        self,
+        task: type[MechEnv] | str,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        **env_kwargs,
+    ):
         self.task = make_task(task, env_kwargs, max_episode_steps)
         self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
-        super().__init__(self.episodes.num_envs, self.task.observation_space, self.task.action_space)
+        super().__init__(
+            self.episodes.num_envs, self.task.observation_space, self.task.action_space
+        )
         self._actions: np.ndarray | None = None
         self._window = None
 
@@ -59,9 +67,15 @@ class MechSB3VecEnv(VecEnv):
         given = [o.pop("state", None) for o in options]
         if any(o for o in options):
             raise ValueError(f"unknown reset options {sorted(set().union(*options))}; known: state")
-        self.episodes.reset_rows(np.arange(self.num_envs), list(self._seeds), given if any(s is not None for s in given) else None)
+        self.episodes.reset_rows(
+            np.arange(self.num_envs),
+            list(self._seeds),
+            given if any(s is not None for s in given) else None,
+        )
         n = self.num_envs
-        self.reset_infos = self._info_dicts(self.episodes.info({}, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)), {}, None)
+        self.reset_infos = self._info_dicts(
+            self.episodes.info({}, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)), {}, None
+        )
         self._reset_seeds()
         self._reset_options()
         return self.episodes.observations()
@@ -84,14 +98,18 @@ class MechSB3VecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i]
             episodes.reset_rows(rows)
             n = rows.size
-            reset_info = episodes.info({}, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), rows=rows)
+            reset_info = episodes.info(
+                {}, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), rows=rows
+            )
             for i, info in zip(rows.tolist(), self._info_dicts(reset_info, {}, None, n)):
                 self.reset_infos[i] = info
             obs = obs.copy()
             obs[rows] = episodes.observations()[rows]
         return obs, reward.astype(np.float32), done, infos
 
-    def _info_dicts(self, info: dict[str, np.ndarray], terms: dict, bad: np.ndarray | None, n: int | None = None) -> list[dict[str, Any]]:
+    def _info_dicts(
+        self, info: dict[str, np.ndarray], terms: dict, bad: np.ndarray | None, n: int | None = None
+    ) -> list[dict[str, Any]]:
         """Per-sub-env info dicts, scalars as Python floats and bools as the single env gives them."""
         n = self.num_envs if n is None else n
         keys, columns = [], []
@@ -122,7 +140,9 @@ class MechSB3VecEnv(VecEnv):
 
         mode = mode or self.render_mode
         if mode is None:
-            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human"')
+            gym.logger.warn(
+                'render() called without a render_mode; pass render_mode="rgb_array" or "human"'
+            )
             return None
         tiled = tile_images(self.episodes.frames(range(self.num_envs)))
         if mode == "rgb_array":
@@ -130,7 +150,12 @@ class MechSB3VecEnv(VecEnv):
         if self._window is None:
             from mech_envs.render.canvas import Window
 
-            self._window = Window(f"{type(self.task).__name__} x {self.num_envs}", tiled.shape[1], tiled.shape[0], self.task.metadata["render_fps"])
+            self._window = Window(
+                f"{type(self.task).__name__} x {self.num_envs}",
+                tiled.shape[1],
+                tiled.shape[0],
+                self.task.metadata["render_fps"],
+            )
         self._window.show(tiled)
         return None
 
@@ -147,11 +172,15 @@ class MechSB3VecEnv(VecEnv):
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         if sorted(self._indices(indices)) != list(range(self.num_envs)):
-            raise ValueError(f"set_attr({attr_name!r}): the sub-envs share one task, so an attribute can only be set for all of them (indices=None)")
+            raise ValueError(
+                f"set_attr({attr_name!r}): the sub-envs share one task, so an attribute can only be set for all of them (indices=None)"
+            )
         setattr(self.task, attr_name, value)
         self.episodes.task_changed()
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args, indices=None, **method_kwargs
+    ) -> list[Any]:
         result = getattr(self.task, method_name)(*method_args, **method_kwargs)
         self.episodes.task_changed()
         return [result for _ in self._indices(indices)]
@@ -160,8 +189,14 @@ class MechSB3VecEnv(VecEnv):
         return [False for _ in self._indices(indices)]
 
 
-def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, monitor: bool = False,
-                     max_episode_steps: int | None = None, **env_kwargs) -> VecEnv:
+def make_sb3_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor: bool = False,
+    max_episode_steps: int | None = None,
+    **env_kwargs,
+) -> VecEnv:
     """The SB3 vec env of a registered mech_envs id, as ``make_vec_env`` would give with
     ``DummyVecEnv``: the id's task and ``max_episode_steps``, sub-env ``i`` seeded ``seed + i`` at the
     first reset.  ``monitor=True`` wraps it in ``VecMonitor`` (episode returns for SB3's logger);
@@ -170,7 +205,9 @@ def make_sb3_vec_env(env_id: str, n_envs: int = 1, seed: int | None = None, moni
     if not isinstance(spec.entry_point, str):
         raise ValueError(f"{env_id} has no string entry point to build a batched env from")
     kwargs = {**spec.kwargs, **env_kwargs}
-    steps = max_episode_steps or kwargs.pop("max_episode_steps", None) or spec.max_episode_steps  # a task's own count, if any
+    steps = (
+        max_episode_steps or kwargs.pop("max_episode_steps", None) or spec.max_episode_steps
+    )  # a task's own count, if any
     venv = MechSB3VecEnv(spec.entry_point, num_envs=n_envs, max_episode_steps=steps, **kwargs)
     if seed is not None:
         venv.action_space.seed(seed)

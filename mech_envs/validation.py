@@ -51,13 +51,17 @@ def at_least_zero(name: str, value) -> float:
 
 def integer(minimum: int):
     """A check of :func:`integer_at_least` ``minimum``."""
+
     def check(name: str, value) -> int:
         return integer_at_least(name, value, minimum)
+
     return check
 
 
 def within(low: float, high: float):
     """A check of :func:`in_range` [low, high]."""
+
     def check(name: str, value) -> float:
         return in_range(name, value, low, high)
+
     return check

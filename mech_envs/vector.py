@@ -34,13 +34,17 @@ from mech_envs import validation
 from mech_envs.envs.base import MechEnv
 
 
-def make_task(task: type[MechEnv] | str, env_kwargs: dict[str, Any], max_episode_steps: int | None = None) -> MechEnv:
+def make_task(
+    task: type[MechEnv] | str, env_kwargs: dict[str, Any], max_episode_steps: int | None = None
+) -> MechEnv:
     """One task instance (its ``render_mode`` left None: the vector env draws frames itself); a task
     that counts its own episode length (an argument ``max_episode_steps``) is given the vector env's."""
     cls = load_env_creator(task) if isinstance(task, str) else task
     if not (isinstance(cls, type) and issubclass(cls, MechEnv)):
         raise ValueError(f"task must be a MechEnv subclass or its entry point, got {task!r}")
-    if max_episode_steps is not None and any(a.name == "max_episode_steps" for a in cls.arguments or ()):
+    if max_episode_steps is not None and any(
+        a.name == "max_episode_steps" for a in cls.arguments or ()
+    ):
         env_kwargs = {**env_kwargs, "max_episode_steps": max_episode_steps}
     return cls(**env_kwargs)
 
@@ -57,7 +61,11 @@ class BatchedEpisodes:
     def __init__(self, task: MechEnv, num_envs: int, max_episode_steps: int | None):
         self.task = task
         self.num_envs = validation.integer_at_least("num_envs", num_envs, 1)
-        self.max_episode_steps = None if max_episode_steps is None else validation.integer_at_least("max_episode_steps", max_episode_steps, 1)
+        self.max_episode_steps = (
+            None
+            if max_episode_steps is None
+            else validation.integer_at_least("max_episode_steps", max_episode_steps, 1)
+        )
         n = task.system.state_dim
         self.states = np.zeros((self.num_envs, n))
         self.memory: dict[str, np.ndarray] = {}
@@ -84,10 +92,14 @@ class BatchedEpisodes:
             return [int(seed) + i for i in range(self.num_envs)]
         seed = list(seed)
         if len(seed) != self.num_envs:
-            raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seed)}")
+            raise ValueError(
+                f"seed must be an int or a list of {self.num_envs} seeds, got {len(seed)}"
+            )
         return seed
 
-    def reset_rows(self, rows: np.ndarray, seeds: Sequence[int | None] | None = None, states=None) -> None:
+    def reset_rows(
+        self, rows: np.ndarray, seeds: Sequence[int | None] | None = None, states=None
+    ) -> None:
         """Start new episodes in ``rows``: sampled with each row's generator (reseeded where its seed
         is not None, as ``Env.reset(seed=...)`` does), or at ``states[j]`` where that is not None
         (validated, as ``options={"state": ...}``)."""
@@ -100,7 +112,9 @@ class BatchedEpisodes:
         if not self.started and not np.array_equal(rows, self._all):
             raise RuntimeError("the first reset must reset every sub-env")
         everything = rows.size == self.num_envs and np.array_equal(rows, self._all)
-        if everything:  # chosen first: the compiled step may build the sampled states (MechEnv.reset)
+        if (
+            everything
+        ):  # chosen first: the compiled step may build the sampled states (MechEnv.reset)
             previous = self.compiled, task._compiled, self._output
             self.compiled = task._compiled = task.episode_step()
             self._output = None
@@ -113,7 +127,9 @@ class BatchedEpisodes:
                 if seed is not None or self.rngs[row] is None:
                     self.rngs[row], _ = seeding.np_random(seed)
                 given = None if states is None else states[j]
-                if given is not None and self.started:  # a replayed state keeps its row's episode parameters
+                if (
+                    given is not None and self.started
+                ):  # a replayed state keeps its row's episode parameters
                     drawn = {name: self.memory[name][row] for name in task.episode_parameters}
                 else:  # drawn before the state, as in MechEnv.reset
                     drawn = task.sample_episode(self.rngs[row])
@@ -124,7 +140,9 @@ class BatchedEpisodes:
                 else:
                     new[j] = task.system.validate_state(given)
             if sampled:  # each row draws from its own generator, after its episode parameters, as a single env does
-                new[[j for j, _ in sampled]] = task.sample_states([self.rngs[row] for _, row in sampled])
+                new[[j for j, _ in sampled]] = task.sample_states(
+                    [self.rngs[row] for _, row in sampled]
+                )
         except Exception:
             if everything:  # a refused reset leaves the episodes as they were
                 self.compiled, task._compiled, self._output = previous
@@ -146,17 +164,32 @@ class BatchedEpisodes:
         out = np.empty((layout.width, rows.size))
         compiled.begin(new, memory, start, compiled.parameters, out)
         if everything:  # self.memory and self.start_invariants are views of the packed arrays
-            self.states, self._packed_memory, self._packed_start, self._begun = new, memory, start, out
-            self.memory, self.start_invariants = layout.memory_views(memory), layout.start_views(start)
+            self.states, self._packed_memory, self._packed_start, self._begun = (
+                new,
+                memory,
+                start,
+                out,
+            )
+            self.memory, self.start_invariants = (
+                layout.memory_views(memory),
+                layout.start_views(start),
+            )
         else:
-            self.states[rows], self._packed_memory[rows], self._packed_start[rows], self._begun[:, rows] = new, memory, start, out
+            (
+                self.states[rows],
+                self._packed_memory[rows],
+                self._packed_start[rows],
+                self._begun[:, rows],
+            ) = new, memory, start, out
 
     def task_changed(self) -> None:
         """Read the task's parameters anew (after ``set_attr``): the driver takes them as numbers."""
         if self.compiled is not None:
             compiled = self.task.episode_step()
             if compiled.layout is not self.compiled.layout:
-                raise RuntimeError("the task no longer has the layout it started with: reset every sub-env")
+                raise RuntimeError(
+                    "the task no longer has the layout it started with: reset every sub-env"
+                )
             self.compiled = self.task._compiled = compiled
 
     # ----- step ----------------------------------------------------------------------------
@@ -167,7 +200,10 @@ class BatchedEpisodes:
         if a.shape != shape:
             raise ValueError(f"actions must have shape {shape}, got shape {a.shape}")
         if not np.isfinite(a).all():
-            raise ValueError("actions must be finite, got NaN or inf in rows " f"{np.flatnonzero(~np.all(np.isfinite(a), axis=-1)).tolist()[:10]}")
+            raise ValueError(
+                "actions must be finite, got NaN or inf in rows "
+                f"{np.flatnonzero(~np.all(np.isfinite(a), axis=-1)).tolist()[:10]}"
+            )
         return a.clip(-1.0, 1.0)
 
     def step(self, actions: np.ndarray):
@@ -186,7 +222,9 @@ class BatchedEpisodes:
     def _step_compiled(self, actions: np.ndarray):
         compiled = self.compiled
         out = np.empty((compiled.layout.width, self.num_envs))
-        compiled.step(self.states, self._packed_memory, self._packed_start, actions, compiled.parameters, out)
+        compiled.step(
+            self.states, self._packed_memory, self._packed_start, actions, compiled.parameters, out
+        )
         reward, terminated, bad, terms, info, observations = compiled.layout.batched(out)
         self._output = (terms, info, observations)
         self._fresh[:] = False
@@ -217,21 +255,38 @@ class BatchedEpisodes:
             out.append(self.task.render_frame(self.states[row]))
         return out
 
-    def info(self, terms: dict, terminated: np.ndarray, numerical_error: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def info(
+        self,
+        terms: dict,
+        terminated: np.ndarray,
+        numerical_error: np.ndarray,
+        rows: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
         """The info of every row (or of ``rows``), as the single env reports it, values with the batch axis first.
 
         For the latest step's ``terms``, the step's info, and for rows reset since, their start's; for
         a reset's (no terms), the start's of the rows that were reset and the driver's ``report`` of
         any other."""
-        if rows is None and self._output is not None and terms is self._output[0]:  # after that step
-            info = {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **self._output[1]}
+        if (
+            rows is None and self._output is not None and terms is self._output[0]
+        ):  # after that step
+            info = {
+                "numerical_error": numerical_error,
+                **{f"reward_{k}": v for k, v in terms.items()},
+                **self._output[1],
+            }
             fresh = np.flatnonzero(self._fresh)
             return self._with_starts(info, fresh, fresh)
         rows = self._all if rows is None else np.asarray(rows)
         fresh_rows = self._fresh[rows]
-        if fresh_rows.all():  # every row asked about has only begun (the terms, if any, are masked off)
-            return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()},
-                    **self.compiled.layout.batched(self._begun[:, rows])[4]}
+        if (
+            fresh_rows.all()
+        ):  # every row asked about has only begun (the terms, if any, are masked off)
+            return {
+                "numerical_error": numerical_error,
+                **{f"reward_{k}": v for k, v in terms.items()},
+                **self.compiled.layout.batched(self._begun[:, rows])[4],
+            }
         # some rows stepped since their start (a partial reset): their info now, as a reset reports it
         info = self._reported(terms, numerical_error, rows)
         positions = np.flatnonzero(fresh_rows)
@@ -241,10 +296,22 @@ class BatchedEpisodes:
         """The info of ``rows`` from their current states, as a start reports it (the compiled ``report``)."""
         compiled = self.compiled
         out = np.empty((compiled.layout.width, rows.size))
-        compiled.report(self.states[rows], self._packed_memory[rows], self._packed_start[rows], compiled.parameters, out)
-        return {"numerical_error": numerical_error, **{f"reward_{k}": v for k, v in terms.items()}, **compiled.layout.batched(out)[4]}
+        compiled.report(
+            self.states[rows],
+            self._packed_memory[rows],
+            self._packed_start[rows],
+            compiled.parameters,
+            out,
+        )
+        return {
+            "numerical_error": numerical_error,
+            **{f"reward_{k}": v for k, v in terms.items()},
+            **compiled.layout.batched(out)[4],
+        }
 
-    def _with_starts(self, info: dict[str, np.ndarray], positions: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
+    def _with_starts(
+        self, info: dict[str, np.ndarray], positions: np.ndarray, rows: np.ndarray
+    ) -> dict[str, np.ndarray]:
         """``info`` with its entries at ``positions`` those of the starts of ``rows``."""
         if rows.size:
             for k, v in self.compiled.layout.batched(self._begun[:, rows])[4].items():
@@ -276,17 +343,32 @@ class MechVectorEnv(VectorEnv):
         **env_kwargs: the task's constructor arguments (inertia, dt, substeps, ...).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 30,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
-    def __init__(self, task: type[MechEnv] | str, num_envs: int = 1, max_episode_steps: int | None = None,
-                 render_mode: str | None = None, render_envs: int = 1, **env_kwargs):
+    def __init__(
+        self,
+        task: type[MechEnv] | str,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        render_envs: int = 1,
+        **env_kwargs,
+    ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
         self.task = make_task(task, env_kwargs, max_episode_steps)
         self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
         self.num_envs = self.episodes.num_envs
         self.render_mode = render_mode
-        self.render_envs = min(validation.integer_at_least("render_envs", render_envs, 1), self.num_envs)
+        self.render_envs = min(
+            validation.integer_at_least("render_envs", render_envs, 1), self.num_envs
+        )
         self.metadata = {**self.metadata, "render_fps": self.task.metadata.get("render_fps", 30)}
         self.single_observation_space = self.task.observation_space
         self.single_action_space = self.task.action_space
@@ -318,15 +400,21 @@ class MechVectorEnv(VectorEnv):
         else:
             mask = np.asarray(mask)
             if mask.shape != (self.num_envs,) or mask.dtype != bool:
-                raise ValueError(f'options["reset_mask"] must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}')
+                raise ValueError(
+                    f'options["reset_mask"] must be a bool array of shape ({self.num_envs},), got {mask.dtype} {mask.shape}'
+                )
             if not self.episodes.started and not mask.all():
-                raise ValueError('the first reset must reset every sub-env: no options["reset_mask"]')
+                raise ValueError(
+                    'the first reset must reset every sub-env: no options["reset_mask"]'
+                )
             rows = np.flatnonzero(mask)
         self.episodes.reset_rows(rows, [seeds[r] for r in rows], options.pop("state", None))
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: state, reset_mask")
         self._autoreset[rows] = False
-        info = self.episodes.info({}, np.zeros(self.num_envs, dtype=bool), np.zeros(self.num_envs, dtype=bool))
+        info = self.episodes.info(
+            {}, np.zeros(self.num_envs, dtype=bool), np.zeros(self.num_envs, dtype=bool)
+        )
         if self.render_mode == "human":
             self.render()
         return self.episodes.observations(), self._vector_info(info, {})
@@ -336,7 +424,9 @@ class MechVectorEnv(VectorEnv):
         actions = episodes.check_actions(actions)
         reward, terminated, truncated, bad, terms = episodes.step(actions)
         resetting = self._autoreset
-        if resetting.any():  # next-step autoreset: these rows begin a new episode instead of stepping
+        if (
+            resetting.any()
+        ):  # next-step autoreset: these rows begin a new episode instead of stepping
             rows = np.flatnonzero(resetting)
             episodes.reset_rows(rows)
             reward[rows], terminated[rows], truncated[rows], bad[rows] = 0.0, False, False, False
@@ -344,21 +434,35 @@ class MechVectorEnv(VectorEnv):
         info = episodes.info(terms, terminated, bad)
         if self.render_mode == "human":
             self.render()
-        return episodes.observations(), reward, terminated, truncated, self._vector_info(info, terms, ~(resetting | bad))
+        return (
+            episodes.observations(),
+            reward,
+            terminated,
+            truncated,
+            self._vector_info(info, terms, ~(resetting | bad)),
+        )
 
-    def _vector_info(self, info: dict[str, np.ndarray], terms: dict, term_mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def _vector_info(
+        self, info: dict[str, np.ndarray], terms: dict, term_mask: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         out: dict[str, np.ndarray] = {}
         every = np.ones(self.num_envs, dtype=bool)
         for key, value in info.items():
-            mask = term_mask if key.startswith("reward_") and key[len("reward_"):] in terms else every
+            mask = (
+                term_mask if key.startswith("reward_") and key[len("reward_") :] in terms else every
+            )
             if mask is not every and not mask.all():
-                value = np.where(mask.reshape(mask.shape + (1,) * (value.ndim - 1)), value, np.zeros_like(value))
+                value = np.where(
+                    mask.reshape(mask.shape + (1,) * (value.ndim - 1)), value, np.zeros_like(value)
+                )
             out[key], out["_" + key] = value, mask.copy()
         return out
 
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human"')
+            gym.logger.warn(
+                'render() called without a render_mode; pass render_mode="rgb_array" or "human"'
+            )
             return None
         frames = tuple(self.episodes.frames(range(self.render_envs)))
         if self.render_mode == "rgb_array":
@@ -367,7 +471,12 @@ class MechVectorEnv(VectorEnv):
         if self._window is None:
             from mech_envs.render.canvas import Window
 
-            self._window = Window(f"{type(self.task).__name__} x {self.num_envs}", tiled.shape[1], tiled.shape[0], self.metadata["render_fps"])
+            self._window = Window(
+                f"{type(self.task).__name__} x {self.num_envs}",
+                tiled.shape[1],
+                tiled.shape[0],
+                self.metadata["render_fps"],
+            )
         self._window.show(tiled)
         return None
 

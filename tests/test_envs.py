@@ -20,7 +20,9 @@ def rollout(env, seed, steps=20, action_seed=123):
     obs, _ = env.reset(seed=seed)
     out = [obs]
     for _ in range(steps):
-        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        obs, reward, terminated, truncated, info = env.step(
+            rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        )
         out.append((obs, reward, terminated, truncated))
         if terminated or truncated:
             obs, _ = env.reset()
@@ -33,7 +35,10 @@ def test_registered_with_time_limit(env_id):
     assert spec.max_episode_steps and spec.max_episode_steps > 0
     env = gym.make(env_id)
     system = env.unwrapped.system
-    assert len(system.state_labels) == system.state_dim and len(system.control_labels) == system.control_dim
+    assert (
+        len(system.state_labels) == system.state_dim
+        and len(system.control_labels) == system.control_dim
+    )
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -121,7 +126,15 @@ def test_reset_to_given_state(env_id):
 
 @pytest.mark.filterwarnings("ignore:.*render_mode")
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize("kwargs, name", [({"dt": 0.0}, "dt"), ({"dt": -0.1}, "dt"), ({"substeps": 0}, "substeps"), ({"render_mode": "ascii"}, "render_mode")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"dt": -0.1}, "dt"),
+        ({"substeps": 0}, "substeps"),
+        ({"render_mode": "ascii"}, "render_mode"),
+    ],
+)
 def test_bad_parameters_raise(env_id, kwargs, name):
     with pytest.raises(ValueError, match=name):
         gym.make(env_id, **kwargs)
@@ -165,8 +178,18 @@ def test_human_window(env_id):
 @pytest.mark.parametrize("env_id", IDS)
 def test_docstring_is_a_documentation_page(env_id):
     doc = type(gym.make(env_id).unwrapped).__doc__
-    for section in ("## Description", "## Action Space", "## Observation Space", "## Rewards", "## Starting State",
-                    "## Episode End", "## Arguments", "## Version History", "## References", ">>> "):
+    for section in (
+        "## Description",
+        "## Action Space",
+        "## Observation Space",
+        "## Rewards",
+        "## Starting State",
+        "## Episode End",
+        "## Arguments",
+        "## Version History",
+        "## References",
+        ">>> ",
+    ):
         assert section in doc, f"{env_id} docstring lacks {section!r}"
 
 

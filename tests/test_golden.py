@@ -23,7 +23,7 @@ NOISE = ("info/linear_momentum_drift", "info/eccentricity_vector_drift")
 
 
 def _compare(prefix: str, now: dict[str, np.ndarray]) -> None:
-    stored = {k[len(prefix):]: GOLDEN[k] for k in GOLDEN.files if k.startswith(prefix)}
+    stored = {k[len(prefix) :]: GOLDEN[k] for k in GOLDEN.files if k.startswith(prefix)}
     assert sorted(now) == sorted(stored), f"{prefix}: keys differ: {sorted(set(now) ^ set(stored))}"
     for key, value in stored.items():
         if key in NOISE:
@@ -31,8 +31,15 @@ def _compare(prefix: str, now: dict[str, np.ndarray]) -> None:
         if value.dtype.kind in "bU":
             np.testing.assert_array_equal(now[key], value, err_msg=f"{prefix}{key}")
         else:
-            scale = max(1.0, float(np.nanmax(np.abs(value))) if value.size and not np.all(np.isnan(value)) else 1.0)
-            np.testing.assert_allclose(now[key], value, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{prefix}{key}")
+            scale = max(
+                1.0,
+                float(np.nanmax(np.abs(value)))
+                if value.size and not np.all(np.isnan(value))
+                else 1.0,
+            )
+            np.testing.assert_allclose(
+                now[key], value, rtol=1e-12, atol=1e-12 * scale, err_msg=f"{prefix}{key}"
+            )
 
 
 @pytest.mark.parametrize("seed", record.SEEDS)

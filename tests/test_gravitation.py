@@ -63,8 +63,12 @@ def test_nbody_matches_rebound_ias15_hierarchical_triple():
 
 
 def test_nbody_matches_rebound_ias15_unequal_masses():
-    system = NBody((3.0, 4.0, 5.0), gravitational_constant=1.0)  # Burrau's Pythagorean problem, early part
-    x0 = system.pack(np.array([[1.0, 3.0, 0.0], [-2.0, -1.0, 0.0], [1.0, -1.0, 0.0]]), np.zeros((3, 3)))
+    system = NBody(
+        (3.0, 4.0, 5.0), gravitational_constant=1.0
+    )  # Burrau's Pythagorean problem, early part
+    x0 = system.pack(
+        np.array([[1.0, 3.0, 0.0], [-2.0, -1.0, 0.0], [1.0, -1.0, 0.0]]), np.zeros((3, 3))
+    )
     t = 1.0  # before the first close approach (t ≈ 1.9)
     ours = system.integrate(x0, np.zeros(3), t, 2000)
     np.testing.assert_allclose(ours, rebound_run(system, x0, t), rtol=0, atol=1e-9)
@@ -93,7 +97,9 @@ def test_nbody_conserves_energy_and_momenta():
 
 def test_massless_body_feels_gravity_and_thrust_but_exerts_nothing():
     system = NBody((1.0, 0.0))
-    x0 = system.pack(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+    x0 = system.pack(
+        np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    )
     d = system.derivative(x0, np.array([0.0, 0.0, 0.25]))
     np.testing.assert_array_equal(d[6:9], 0.0)  # the heavy body feels nothing
     np.testing.assert_allclose(d[9:], [-1.0, 0.0, 0.25])
@@ -111,7 +117,9 @@ def test_nbody_batched_and_equal_to_two_body():
     x0 = nbody.pack(r, v)
     x1 = nbody.integrate(np.stack([x0, x0]), np.zeros((2, 3)), 1.3, 800)[1]
     rel1 = two.integrate(rel, np.zeros(3), 1.3, 800)
-    np.testing.assert_allclose(np.concatenate([x1[3:6] - x1[:3], x1[9:] - x1[6:9]]), rel1, atol=1e-10)
+    np.testing.assert_allclose(
+        np.concatenate([x1[3:6] - x1[:3], x1[9:] - x1[6:9]]), rel1, atol=1e-10
+    )
 
 
 def test_rk4_fourth_order_convergence_nbody():
@@ -153,7 +161,9 @@ def test_kepler_third_law_and_equal_areas(planet):
     b = a * np.sqrt(1 - e * e)
     triangles = 0.5 * np.abs(np.cross(traj[:-1, :3], traj[1:, :3])[:, 2])
     quarters = triangles.reshape(4, -1).sum(axis=1)
-    np.testing.assert_allclose(quarters, np.pi * a * b / 4, rtol=1e-4)  # the chord error of the triangles
+    np.testing.assert_allclose(
+        quarters, np.pi * a * b / 4, rtol=1e-4
+    )  # the chord error of the triangles
     h = np.linalg.norm(system.angular_momentum(traj), axis=-1)
     np.testing.assert_allclose(h, 2 * np.pi * a * b / period, rtol=1e-9)
 
@@ -163,7 +173,14 @@ def test_two_body_matches_dop853_under_thrust():
     system = TwoBody()
     x0 = state_from_elements(1.2, 0.4, 0.3, 1.0, 2.0, 0.5)
     thrust = np.array([0.3, -0.2, 0.1])
-    ref = solve_ivp(lambda t, x: system.derivative(x, thrust), (0.0, 0.7), x0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    ref = solve_ivp(
+        lambda t, x: system.derivative(x, thrust),
+        (0.0, 0.7),
+        x0,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+    ).y[:, -1]
     np.testing.assert_allclose(system.integrate(x0, thrust, 0.7, 700), ref, atol=1e-9)
 
 
@@ -172,7 +189,9 @@ def test_two_body_invariants_conserved_and_rk4_order():
     x0 = state_from_elements(1.0, 0.6, 0.5, 0.2, 1.1, 0.0)
     x1 = system.integrate(x0, np.zeros(3), 3.0, 6000)
     for key, v0 in system.invariants(x0).items():
-        np.testing.assert_allclose(system.invariants(x1)[key], v0, atol=1e-8 * np.max(np.abs(v0)), err_msg=key)
+        np.testing.assert_allclose(
+            system.invariants(x1)[key], v0, atol=1e-8 * np.max(np.abs(v0)), err_msg=key
+        )
     ref = system.integrate(x0, np.zeros(3), 0.5, 4000)
     errors = [np.max(np.abs(system.integrate(x0, np.zeros(3), 0.5, n) - ref)) for n in (200, 400)]
     assert 13.0 < errors[0] / errors[1] < 19.0
@@ -181,13 +200,21 @@ def test_two_body_invariants_conserved_and_rk4_order():
 def test_elements_round_trip_batched():
     rng = np.random.default_rng(0)
     n = 50
-    el = dict(a=rng.uniform(0.3, 30, n), e=rng.uniform(0.01, 0.9, n), inclination=rng.uniform(0.05, 3.0, n),
-              ascending_node=rng.uniform(-3, 3, n), periapsis_argument=rng.uniform(-3, 3, n), true_anomaly=rng.uniform(-3, 3, n))
+    el = dict(
+        a=rng.uniform(0.3, 30, n),
+        e=rng.uniform(0.01, 0.9, n),
+        inclination=rng.uniform(0.05, 3.0, n),
+        ascending_node=rng.uniform(-3, 3, n),
+        periapsis_argument=rng.uniform(-3, 3, n),
+        true_anomaly=rng.uniform(-3, 3, n),
+    )
     states = state_from_elements(**el)
     back = elements_from_state(states, GAMMA_SUN_AU_YR)
     for key, value in el.items():
         np.testing.assert_allclose(back[key], value, rtol=1e-9, atol=1e-9, err_msg=key)
-    circular = elements_from_state(state_from_elements(1.0, 0.0, 0.0, 0.0, 0.0, 1.0), GAMMA_SUN_AU_YR)
+    circular = elements_from_state(
+        state_from_elements(1.0, 0.0, 0.0, 0.0, 0.0, 1.0), GAMMA_SUN_AU_YR
+    )
     assert abs(circular["e"]) < 1e-12 and abs(circular["true_anomaly"] - 1.0) < 1e-12
     with pytest.raises(ValueError, match="e must"):
         state_from_elements(1.0, 1.2)
@@ -212,7 +239,9 @@ def test_l1_position_jacobi_constant_and_eigenvalues():
     assert abs(system.jacobi_constant(x) - 3.1883) < 1e-4
     # an equilibrium of the inertial three-body flow seen in the rotating frame
     # an equilibrium co-rotating at n = 1: gravity supplies exactly the centripetal acceleration -n² ρ
-    np.testing.assert_allclose(system.derivative(x, np.zeros(3))[15:], -system.positions(x)[2], atol=1e-12)
+    np.testing.assert_allclose(
+        system.derivative(x, np.zeros(3))[15:], -system.positions(x)[2], atol=1e-12
+    )
     # the linearisation from the inertial flow: M(t) = exp(A t) by finite differences of the flow map
     t, eps = 0.2, 1e-6
     base = system.to_synodic(system.integrate(x, np.zeros(3), t, 200))
@@ -220,12 +249,27 @@ def test_l1_position_jacobi_constant_and_eigenvalues():
     for k in range(6):
         dx = np.zeros(6)
         dx[k] = eps
-        cols.append((system.to_synodic(system.integrate(restricted_state(system, np.array([l1, 0, 0, 0, 0, 0]) + dx), np.zeros(3), t, 200)) - base) / eps)
+        cols.append(
+            (
+                system.to_synodic(
+                    system.integrate(
+                        restricted_state(system, np.array([l1, 0, 0, 0, 0, 0]) + dx),
+                        np.zeros(3),
+                        t,
+                        200,
+                    )
+                )
+                - base
+            )
+            / eps
+        )
     rates = np.log(np.linalg.eigvals(np.array(cols).T).astype(complex)) / t
     growth = np.max(rates.real)
     assert abs(growth - 2.932) < 2e-3  # KLMR 2011: λ ≈ 2.932 for Earth-Moon L1
     expected = np.sort_complex(np.linalg.eigvals(collinear_linearisation(mu)))
-    np.testing.assert_allclose(np.sort(np.abs(rates.imag)), np.sort(np.abs(expected.imag)), atol=1e-4)
+    np.testing.assert_allclose(
+        np.sort(np.abs(rates.imag)), np.sort(np.abs(expected.imag)), atol=1e-4
+    )
     assert abs(np.max(expected.real) - growth) < 1e-4
 
 
@@ -233,9 +277,13 @@ def test_jacobi_constant_conserved_by_the_inertial_integration():
     mu = MU_EARTH_MOON
     system = NBody((1 - mu, mu, 0.0))
     x0 = restricted_state(system, np.array([0.5, 0.3, 0.05, 0.1, 0.2, 0.0]), phase=1.0)
-    x1 = system.integrate(x0, np.zeros(3), 3.0, 6000)  # passes 0.10 from the Earth: h = 5e-4 resolves it
+    x1 = system.integrate(
+        x0, np.zeros(3), 3.0, 6000
+    )  # passes 0.10 from the Earth: h = 5e-4 resolves it
     assert abs(system.jacobi_constant(x1) - system.jacobi_constant(x0)) < 5e-9
-    assert "jacobi_constant" in system.invariants(x0) and "jacobi_constant" not in NBody((1.0, 1.0, 1.0)).invariants(figure_eight_state(NBody()))
+    assert "jacobi_constant" in system.invariants(x0) and "jacobi_constant" not in NBody(
+        (1.0, 1.0, 1.0)
+    ).invariants(figure_eight_state(NBody()))
     # the primaries stay on their unit circle at unit mean motion
     r = system.positions(x1)
     assert abs(np.linalg.norm(r[1] - r[0]) - 1.0) < 1e-12

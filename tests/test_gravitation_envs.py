@@ -8,7 +8,11 @@ import mech_envs  # noqa: F401
 from mech_envs.controllers import classical_controller, continuous_lqr
 from mech_envs.systems.gravitation import collinear_linearisation
 
-KEPLER, STATION, TRANSFER = "mech_envs/KeplerTransfer-v0", "mech_envs/ThreeBodyStationKeeping-v0", "mech_envs/ThreeBodyTransfer-v0"
+KEPLER, STATION, TRANSFER = (
+    "mech_envs/KeplerTransfer-v0",
+    "mech_envs/ThreeBodyStationKeeping-v0",
+    "mech_envs/ThreeBodyTransfer-v0",
+)
 
 
 def run(env, policy, seed, options=None):
@@ -61,10 +65,14 @@ def test_kepler_shaping_telescopes_and_fuel_is_counted():
 def test_kepler_sun_plunge_and_escape_terminate_without_numerical_error():
     env = gym.make(KEPLER)
     # almost radial fall from 0.3 AU: it would cross the Sun between two checks without the look-ahead
-    infos, rewards, terminated = run(env, lambda o: np.zeros(3), seed=0, options={"state": [0.3, 0, 0, 0, 0.05, 0]})
+    infos, rewards, terminated = run(
+        env, lambda o: np.zeros(3), seed=0, options={"state": [0.3, 0, 0, 0, 0.05, 0]}
+    )
     assert terminated and infos[-1]["fell_into_sun"] and not infos[-1]["numerical_error"]
     assert rewards[-1] < -5
-    infos, rewards, terminated = run(env, lambda o: np.zeros(3), seed=0, options={"state": [19.99, 0, 0, 5.0, 0, 0]})
+    infos, rewards, terminated = run(
+        env, lambda o: np.zeros(3), seed=0, options={"state": [19.99, 0, 0, 5.0, 0, 0]}
+    )
     assert terminated and infos[-1]["escaped"] and len(rewards) == 1
 
 
@@ -79,7 +87,9 @@ def test_kepler_bad_parameters():
 
 def test_kepler_close_solar_pass_needs_more_substeps():
     env = gym.make(KEPLER, substeps=1)  # h = 0.01 yr: one radian at r = 0.16 AU
-    infos, _, terminated = run(env, lambda o: np.zeros(3), seed=0, options={"state": [0.3, 0, 0, 0, 2.0, 0]})
+    infos, _, terminated = run(
+        env, lambda o: np.zeros(3), seed=0, options={"state": [0.3, 0, 0, 0, 2.0, 0]}
+    )
     assert terminated and infos[-1]["numerical_error"]
 
 
@@ -90,7 +100,9 @@ def test_lqr_gain_matches_scipy_riccati():
     b = np.vstack([np.zeros((3, 3)), np.eye(3)])
     q, r = np.diag([3.0, 2.0, 1.0, 0.5, 0.2, 0.1]), 0.7 * np.eye(3)
     p = linalg.solve_continuous_are(a, b, q, r)
-    np.testing.assert_allclose(continuous_lqr(a, b, q, r), np.linalg.solve(r, b.T @ p), rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(
+        continuous_lqr(a, b, q, r), np.linalg.solve(r, b.T @ p), rtol=1e-8, atol=1e-10
+    )
     closed = a - b @ continuous_lqr(a, b, q, r)
     assert np.max(np.linalg.eigvals(closed).real) < 0
 
@@ -102,7 +114,12 @@ def test_station_keeping_lqr_holds_l1_and_zero_action_does_not():
     assert not terminated and len(rewards) == 400 and infos[-1]["is_success"]
     assert infos[-1]["delta_v"] < 0.02 and min(rewards) > 0.5
     infos, rewards, terminated = run(env, lambda o: np.zeros(3), seed=0)
-    assert terminated and len(rewards) < 60 and not infos[-1]["is_success"] and not infos[-1]["numerical_error"]
+    assert (
+        terminated
+        and len(rewards) < 60
+        and not infos[-1]["is_success"]
+        and not infos[-1]["numerical_error"]
+    )
     # uncontrolled, the Jacobi constant is an integral of the motion: its drift measures the integrator
     assert infos[-1]["jacobi_constant_drift"] < 1e-9 and infos[-1]["energy_drift"] < 1e-11
 
@@ -142,9 +159,13 @@ def test_transfer_controller_reaches_a_bound_lunar_orbit():
     controller = classical_controller(env)
     infos, rewards, terminated = run(env, lambda o: controller.predict(o)[0], seed=4)
     last = infos[-1]
-    assert terminated and last["is_success"] and not last["collided"] and not last["numerical_error"]
+    assert (
+        terminated and last["is_success"] and not last["collided"] and not last["numerical_error"]
+    )
     assert last["distance_from_moon"] < 0.1 and last["moon_energy"] < 0
-    assert last["jacobi_constant"] < env.unwrapped.jacobi_l1 < infos[0]["jacobi_constant"]  # the neck was opened
+    assert (
+        last["jacobi_constant"] < env.unwrapped.jacobi_l1 < infos[0]["jacobi_constant"]
+    )  # the neck was opened
     assert sum(rewards) > 15
 
 
@@ -161,6 +182,18 @@ def test_transfer_lunar_impact_is_a_collision_not_a_numerical_error():
     env = gym.make(TRANSFER)
     env.reset(seed=0)
     u = env.unwrapped
-    toward_moon = np.concatenate([u.moon - [0.05, 0.0, 0.0], [0.5, 0.0, 0.0]])  # head-on from 19,000 km
-    infos, rewards, terminated = run(env, lambda o: np.zeros(3), seed=0, options={"state": u.system.from_synodic(u.state, toward_moon)})
-    assert terminated and infos[-1]["collided"] and not infos[-1]["numerical_error"] and rewards[-1] < -5
+    toward_moon = np.concatenate(
+        [u.moon - [0.05, 0.0, 0.0], [0.5, 0.0, 0.0]]
+    )  # head-on from 19,000 km
+    infos, rewards, terminated = run(
+        env,
+        lambda o: np.zeros(3),
+        seed=0,
+        options={"state": u.system.from_synodic(u.state, toward_moon)},
+    )
+    assert (
+        terminated
+        and infos[-1]["collided"]
+        and not infos[-1]["numerical_error"]
+        and rewards[-1] < -5
+    )

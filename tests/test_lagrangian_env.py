@@ -20,9 +20,20 @@ m, l, g = sp.symbols("m l g", positive=True)
 
 def pendulum_env(**kwargs):
     theta = sp.Function("theta")(t)
-    model = LagrangianModel(T=m * l**2 * theta.diff(t) ** 2 / 2, V=-m * g * l * sp.cos(theta), coordinates=[theta], time=t)
-    spec = dict(parameters={m: 1.0, l: 1.0, g: 9.81}, max_force=2.0, angular=[theta], target=[np.pi, 0.0], initial_noise=[np.pi, 1.0],
-                max_episode_steps=50)
+    model = LagrangianModel(
+        T=m * l**2 * theta.diff(t) ** 2 / 2,
+        V=-m * g * l * sp.cos(theta),
+        coordinates=[theta],
+        time=t,
+    )
+    spec = dict(
+        parameters={m: 1.0, l: 1.0, g: 9.81},
+        max_force=2.0,
+        angular=[theta],
+        target=[np.pi, 0.0],
+        initial_noise=[np.pi, 1.0],
+        max_episode_steps=50,
+    )
     spec.update(kwargs)
     return LagrangianEnv(model, **spec), theta
 
@@ -61,8 +72,15 @@ def test_time_dependent_model_and_render():
     A, w = sp.symbols("A w", positive=True)
     theta = sp.Function("theta")(t)
     x, y = l * sp.sin(theta), A * sp.cos(w * t) - l * sp.cos(theta)
-    model = LagrangianModel(T=m * (x.diff(t) ** 2 + y.diff(t) ** 2) / 2, V=m * g * y, coordinates=[theta], time=t)
-    env = LagrangianEnv(model, parameters={m: 1.0, l: 1.0, g: 9.81, A: 0.1, w: 30.0}, angular=[theta], render_mode="rgb_array")
+    model = LagrangianModel(
+        T=m * (x.diff(t) ** 2 + y.diff(t) ** 2) / 2, V=m * g * y, coordinates=[theta], time=t
+    )
+    env = LagrangianEnv(
+        model,
+        parameters={m: 1.0, l: 1.0, g: 9.81, A: 0.1, w: 30.0},
+        angular=[theta],
+        render_mode="rgb_array",
+    )
     env.reset(seed=0)
     assert env.unwrapped.state.shape == (3,) and env.unwrapped.state[2] == 0.0
     env.step([0.0])

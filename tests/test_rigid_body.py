@@ -34,7 +34,9 @@ def reference(state, duration):
 
 
 def tumbling_state():
-    return np.concatenate([rotations.from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.7), [0.02, 1.0, -0.015]])
+    return np.concatenate(
+        [rotations.from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.7), [0.02, 1.0, -0.015]]
+    )
 
 
 def test_euler_equations_and_quaternion_match_dop853_reference():
@@ -107,14 +109,20 @@ def test_torque_free_invariants_conserved_at_default_settings():
 def test_torque_changes_angular_momentum_at_the_applied_rate():
     """dL/dt = τ: a constant inertial torque adds τ·t to L exactly (any body, any spin)."""
     system = RigidBody((0.3, 0.5, 0.6), torque_frame="inertial")
-    state = np.concatenate([rotations.from_axis_angle(np.array([0, 1.0, 0]), 0.4), [0.3, -0.2, 1.1]])
+    state = np.concatenate(
+        [rotations.from_axis_angle(np.array([0, 1.0, 0]), 0.4), [0.3, -0.2, 1.1]]
+    )
     torque = np.array([0.01, -0.02, 0.005])
     out = system.integrate(state, torque, 2.0, 200)
-    np.testing.assert_allclose(system.angular_momentum(out) - system.angular_momentum(state), 2.0 * torque, atol=1e-10)
+    np.testing.assert_allclose(
+        system.angular_momentum(out) - system.angular_momentum(state), 2.0 * torque, atol=1e-10
+    )
 
 
 def test_uncontrolled_default_body_flips_and_pd_holds():
-    env = gym.make("mech_envs/IntermediateAxis-v0", max_angle=np.pi)  # no termination: watch the flip
+    env = gym.make(
+        "mech_envs/IntermediateAxis-v0", max_angle=np.pi
+    )  # no termination: watch the flip
     flips = 0
     for seed in range(10):
         env.reset(seed=seed)
@@ -151,9 +159,13 @@ def test_nutation_keeps_magnitude_and_rotates_at_the_notes_rate():
 
 def body_rates_from_euler(theta, psi, phi_dot, theta_dot, psi_dot):
     """Body angular velocity from z-x-z Euler rates (Goldstein eq. 4.87)."""
-    return np.array([phi_dot * np.sin(theta) * np.sin(psi) + theta_dot * np.cos(psi),
-                     phi_dot * np.sin(theta) * np.cos(psi) - theta_dot * np.sin(psi),
-                     phi_dot * np.cos(theta) + psi_dot])
+    return np.array(
+        [
+            phi_dot * np.sin(theta) * np.sin(psi) + theta_dot * np.cos(psi),
+            phi_dot * np.sin(theta) * np.cos(psi) - theta_dot * np.sin(psi),
+            phi_dot * np.cos(theta) + psi_dot,
+        ]
+    )
 
 
 @pytest.mark.parametrize("root", ["slow", "fast"])
@@ -166,7 +178,12 @@ def test_steady_precession_both_roots(root):
     roots = np.roots([i1 * np.cos(theta), -i3 * w3, sys_.mgR])
     phi_dot = roots.min() if root == "slow" else roots.max()
     psi_dot = w3 - phi_dot * np.cos(theta)
-    state = np.concatenate([euler_quaternion(0.3, theta, 0.0), body_rates_from_euler(theta, 0.0, phi_dot, 0.0, psi_dot)])
+    state = np.concatenate(
+        [
+            euler_quaternion(0.3, theta, 0.0),
+            body_rates_from_euler(theta, 0.0, phi_dot, 0.0, psi_dot),
+        ]
+    )
     duration = 0.5 if root == "slow" else 0.05
     n = int(round(duration / 0.005))
     azimuths = []
@@ -190,9 +207,15 @@ def test_released_top_conserves_and_nods():
         thetas.append(info["inclination"])
         for key in ("energy_drift", "angular_momentum_z_drift", "spin_drift"):
             worst[key] = max(worst.get(key, 0.0), info[key])
-    assert worst["energy_drift"] < 1e-7 and worst["angular_momentum_z_drift"] < 1e-6 and worst["spin_drift"] < 1e-12, worst
+    assert (
+        worst["energy_drift"] < 1e-7
+        and worst["angular_momentum_z_drift"] < 1e-6
+        and worst["spin_drift"] < 1e-12
+    ), worst
     i1, _, i3 = top.system.inertia
-    nod = 2 * i1 * top.system.mgR * np.sin(theta0) / (i3 * 200.0) ** 2  # fast-top amplitude (Goldstein §5.7)
+    nod = (
+        2 * i1 * top.system.mgR * np.sin(theta0) / (i3 * 200.0) ** 2
+    )  # fast-top amplitude (Goldstein §5.7)
     thetas = np.array(thetas)
     assert thetas.min() >= theta0 - 1e-6  # released at rest, it only ever dips below its start
     assert thetas.max() - theta0 == pytest.approx(nod, rel=0.1)
@@ -203,7 +226,10 @@ def test_quaternion_top_matches_the_notes_euler_angle_lagrangian():
     t = sp.symbols("t")
     I1, I3, M, g, R = sp.symbols("I1 I3 M g R", positive=True)
     phi, theta, psi = (sp.Function(n)(t) for n in ("phi", "theta", "psi"))
-    T = I1 / 2 * (phi.diff(t) ** 2 * sp.sin(theta) ** 2 + theta.diff(t) ** 2) + I3 / 2 * (psi.diff(t) + phi.diff(t) * sp.cos(theta)) ** 2
+    T = (
+        I1 / 2 * (phi.diff(t) ** 2 * sp.sin(theta) ** 2 + theta.diff(t) ** 2)
+        + I3 / 2 * (psi.diff(t) + phi.diff(t) * sp.cos(theta)) ** 2
+    )
     L = T - M * g * R * sp.cos(theta)
     q = [phi, theta, psi]
     qd = [c.diff(t) for c in q]
@@ -211,39 +237,71 @@ def test_quaternion_top_matches_the_notes_euler_angle_lagrangian():
     qdd = [v.diff(t) for v in qd]
     sol = sp.solve(eqs, qdd, dict=True)[0]
     top = HeavyTopEnv().system
-    values = {I1: top.inertia[0], I3: top.inertia[2], M: top.mass, g: top.gravity, R: top.com_distance}
+    values = {
+        I1: top.inertia[0],
+        I3: top.inertia[2],
+        M: top.mass,
+        g: top.gravity,
+        R: top.com_distance,
+    }
     syms = sp.symbols("a0:6")
     subs = dict(zip(q + qd, syms))
     acc = sp.lambdify(syms, [sol[a].subs(subs).subs(values) for a in qdd])
     y0 = np.array([0.2, np.radians(40.0), 0.1, 1.0, 0.5, 150.0])  # φ, θ, ψ and their rates
-    ref = solve_ivp(lambda _, y: np.concatenate([y[3:], acc(*y)]), (0, 0.3), y0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
-    state = np.concatenate([euler_quaternion(*y0[:3]), body_rates_from_euler(y0[1], y0[2], y0[3], y0[4], y0[5])])
+    ref = solve_ivp(
+        lambda _, y: np.concatenate([y[3:], acc(*y)]),
+        (0, 0.3),
+        y0,
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+    ).y[:, -1]
+    state = np.concatenate(
+        [euler_quaternion(*y0[:3]), body_rates_from_euler(y0[1], y0[2], y0[3], y0[4], y0[5])]
+    )
     for _ in range(60):
-        state = top.integrate(state, np.zeros(3), 0.005, 20)  # h = 0.25 ms: RK4 error << the 1e-7 tolerance
-    np.testing.assert_allclose(state[:4] * np.sign(state[0]), euler_quaternion(*ref[:3]) * np.sign(euler_quaternion(*ref[:3])[0]), atol=1e-7)
-    np.testing.assert_allclose(state[4:], body_rates_from_euler(ref[1], ref[2], ref[3], ref[4], ref[5]), rtol=1e-7, atol=1e-6)
+        state = top.integrate(
+            state, np.zeros(3), 0.005, 20
+        )  # h = 0.25 ms: RK4 error << the 1e-7 tolerance
+    np.testing.assert_allclose(
+        state[:4] * np.sign(state[0]),
+        euler_quaternion(*ref[:3]) * np.sign(euler_quaternion(*ref[:3])[0]),
+        atol=1e-7,
+    )
+    np.testing.assert_allclose(
+        state[4:],
+        body_rates_from_euler(ref[1], ref[2], ref[3], ref[4], ref[5]),
+        rtol=1e-7,
+        atol=1e-6,
+    )
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"inertia": (-1, 1, 1)}, "positive"),
-    ({"inertia": (3, 1, 1)}, "triangle"),
-    ({"inertia": (1, 1)}, "inertia"),
-    ({"mass": 0.0}, "mass"),
-    ({"gravity": -9.81}, "gravity"),
-    ({"torque_frame": "world"}, "torque_frame"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"inertia": (-1, 1, 1)}, "positive"),
+        ({"inertia": (3, 1, 1)}, "triangle"),
+        ({"inertia": (1, 1)}, "inertia"),
+        ({"mass": 0.0}, "mass"),
+        ({"gravity": -9.81}, "gravity"),
+        ({"torque_frame": "world"}, "torque_frame"),
+    ],
+)
 def test_rigid_body_parameters_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
         RigidBody(**kwargs)
 
 
-@pytest.mark.parametrize("env_id, kwargs, match", [
-    ("mech_envs/IntermediateAxis-v0", {"inertia": (0.25, 0.5, 1 / 3)}, "intermediate"),
-    ("mech_envs/IntermediateAxis-v0", {"spin_rate": 0.0}, "spin_rate"),
-    ("mech_envs/NutationDamping-v0", {"inertia": (0.4, 0.5, 0.6)}, "axisymmetric"),
-    ("mech_envs/HeavyTop-v0", {"mass": -0.1}, "mass"),
-    ("mech_envs/HeavyTop-v0", {"initial_inclination": (0.5, 0.2)}, "initial_inclination"),
-])
+@pytest.mark.parametrize(
+    "env_id, kwargs, match",
+    [
+        ("mech_envs/IntermediateAxis-v0", {"inertia": (0.25, 0.5, 1 / 3)}, "intermediate"),
+        ("mech_envs/IntermediateAxis-v0", {"spin_rate": 0.0}, "spin_rate"),
+        ("mech_envs/NutationDamping-v0", {"inertia": (0.4, 0.5, 0.6)}, "axisymmetric"),
+        ("mech_envs/HeavyTop-v0", {"mass": -0.1}, "mass"),
+        ("mech_envs/HeavyTop-v0", {"initial_inclination": (0.5, 0.2)}, "initial_inclination"),
+    ],
+)
 def test_task_parameters_validated(env_id, kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make(env_id, **kwargs)
@@ -251,7 +309,9 @@ def test_task_parameters_validated(env_id, kwargs, match):
 
 def test_lost_or_unresolvable_spin_ends_the_episode():
     env = gym.make("mech_envs/IntermediateAxis-v0")
-    env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 0.3, 0.0]})  # braked to 30 % of the spin: no reward for that
+    env.reset(
+        options={"state": [1.0, 0, 0, 0, 0.0, 0.3, 0.0]}
+    )  # braked to 30 % of the spin: no reward for that
     assert env.step(np.zeros(3))[2] is True
     env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 0.0, 0.0]})
     obs, reward, terminated, *_ = env.step(np.zeros(3))
@@ -259,7 +319,9 @@ def test_lost_or_unresolvable_spin_ends_the_episode():
     with pytest.raises(ValueError, match="substeps"):
         gym.make("mech_envs/IntermediateAxis-v0", spin_rate=300.0)
     env = gym.make("mech_envs/IntermediateAxis-v0", spin_rate=300.0, substeps=100)
-    env.reset(options={"state": [1.0, 0, 0, 0, 0.0, 3000.0, 0.0]})  # spun up past what 100 substeps resolve
+    env.reset(
+        options={"state": [1.0, 0, 0, 0, 0.0, 3000.0, 0.0]}
+    )  # spun up past what 100 substeps resolve
     assert env.step(np.zeros(3))[4]["numerical_error"] is True
 
 
@@ -286,24 +348,39 @@ def test_asymmetric_top_runs_and_conserves_energy():
 
 def test_spin_angle_counts_a_flip_as_pi():
     assert spin_angle(np.array([0.0, -1.0, 0.0]), 1) == pytest.approx(np.pi)
-    assert spin_angle(np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]), 1) == pytest.approx([0.0, np.pi / 4])
+    assert spin_angle(np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]), 1) == pytest.approx(
+        [0.0, np.pi / 4]
+    )
 
 
 def test_euler_quaternion_is_the_product_of_its_three_rotations():
     rng = np.random.default_rng(0)
     ez, ex = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
     for phi, theta, psi in rng.uniform(-2 * np.pi, 2 * np.pi, (50, 3)):
-        product = rotations.multiply(rotations.multiply(rotations.from_axis_angle(ez, phi), rotations.from_axis_angle(ex, theta)),
-                                     rotations.from_axis_angle(ez, psi))
+        product = rotations.multiply(
+            rotations.multiply(
+                rotations.from_axis_angle(ez, phi), rotations.from_axis_angle(ex, theta)
+            ),
+            rotations.from_axis_angle(ez, psi),
+        )
         np.testing.assert_allclose(euler_quaternion(phi, theta, psi), product, atol=1e-15)
     # the symmetry axis lands at inclination theta and azimuth phi - 90 degrees (the line of nodes is at phi)
     e3 = RigidBody.symmetry_axis(euler_quaternion(0.7, 0.4, 1.9))
-    np.testing.assert_allclose(e3, [np.sin(0.4) * np.sin(0.7), -np.sin(0.4) * np.cos(0.7), np.cos(0.4)], atol=1e-15)
+    np.testing.assert_allclose(
+        e3, [np.sin(0.4) * np.sin(0.7), -np.sin(0.4) * np.cos(0.7), np.cos(0.4)], atol=1e-15
+    )
 
 
 def test_vertical_components_match_the_full_vectors():
     body = RigidBody((0.3, 0.4, 0.5), 2.0, -0.1, 9.81)
     rng = np.random.default_rng(3)
     states = np.concatenate([rotations.random(rng, 20), rng.normal(0, 2, (20, 3))], axis=-1)
-    np.testing.assert_allclose(body.vertical_angular_momentum(states), body.angular_momentum(states)[:, 2], rtol=1e-14, atol=1e-15)
-    np.testing.assert_array_equal(body.potential_energy(states), body.mgR * body.symmetry_axis(states[:, :4])[:, 2])
+    np.testing.assert_allclose(
+        body.vertical_angular_momentum(states),
+        body.angular_momentum(states)[:, 2],
+        rtol=1e-14,
+        atol=1e-15,
+    )
+    np.testing.assert_array_equal(
+        body.potential_energy(states), body.mgR * body.symmetry_axis(states[:, :4])[:, 2]
+    )

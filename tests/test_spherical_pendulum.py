@@ -51,16 +51,34 @@ def system():
     return SphericalPendulum(mass=MASS, length=LENGTH, gravity=G)
 
 
-@pytest.mark.parametrize("case", ["near_inverted", "through_upper_pole", "through_poles_with_torque"])
+@pytest.mark.parametrize(
+    "case", ["near_inverted", "through_upper_pole", "through_poles_with_torque"]
+)
 def test_against_angular_momentum_reference(system, case):
     if case == "near_inverted":
-        x0, torque, duration = state_from([np.sin(0.05), 0.0, np.cos(0.05)], [0.1, -0.2, 0.0]), np.zeros(2), 1.5
-    elif case == "through_upper_pole":  # planar swing over the top: passes θ = 0 and θ = π, where (θ, φ) are singular
-        x0, torque, duration = np.array([0.0, 0.0, -LENGTH, 0.0, 1.05 * np.sqrt(4 * G * LENGTH), 0.0]), np.zeros(2), 3.0
+        x0, torque, duration = (
+            state_from([np.sin(0.05), 0.0, np.cos(0.05)], [0.1, -0.2, 0.0]),
+            np.zeros(2),
+            1.5,
+        )
+    elif (
+        case == "through_upper_pole"
+    ):  # planar swing over the top: passes θ = 0 and θ = π, where (θ, φ) are singular
+        x0, torque, duration = (
+            np.array([0.0, 0.0, -LENGTH, 0.0, 1.05 * np.sqrt(4 * G * LENGTH), 0.0]),
+            np.zeros(2),
+            3.0,
+        )
     else:
-        x0, torque, duration = np.array([0.0, 0.0, -LENGTH, 0.0, 1.05 * np.sqrt(4 * G * LENGTH), 0.3]), np.array([0.7, -1.1]), 3.0
+        x0, torque, duration = (
+            np.array([0.0, 0.0, -LENGTH, 0.0, 1.05 * np.sqrt(4 * G * LENGTH), 0.3]),
+            np.array([0.7, -1.1]),
+            3.0,
+        )
         x0 = system.project(x0)
-    states = run(system, x0, torque, duration, substeps=50)  # h = 1 ms: RK4's error ~1e-8, below the tolerance
+    states = run(
+        system, x0, torque, duration, substeps=50
+    )  # h = 1 ms: RK4's error ~1e-8, below the tolerance
     y0 = np.concatenate([x0[:3], MASS * np.cross(x0[:3], x0[3:])])
     ref = solve_ivp(angular_momentum_reference, (0, duration), y0, args=(torque,), **DOP)
     times = np.linspace(0, duration, len(states))
@@ -80,7 +98,9 @@ def test_conical_orbit_closed_form(system):
     x0 = np.array([rho, 0.0, z, 0.0, rho * rate, 0.0])
     states = run(system, x0, np.zeros(2), 5.0, substeps=40)
     times = np.linspace(0, 5.0, len(states))
-    exact = np.stack([rho * np.cos(rate * times), rho * np.sin(rate * times), np.full_like(times, z)], axis=-1)
+    exact = np.stack(
+        [rho * np.cos(rate * times), rho * np.sin(rate * times), np.full_like(times, z)], axis=-1
+    )
     assert np.max(np.abs(states[:, :3] - exact)) < 1e-8
     ref = solve_ivp(lambda _, x: system.derivative(x, np.zeros(2)), (0, 5.0), x0, **DOP)
     assert np.max(np.abs(ref.y[:3, -1] - exact[-1])) < 1e-8
@@ -91,8 +111,12 @@ def test_theta_phi_equations_agree_away_from_the_poles(system):
     t = sp.symbols("t")
     theta, phi = sp.Function("theta")(t), sp.Function("phi")(t)
     m, l, g = sp.symbols("m l g", positive=True)
-    model = LagrangianModel(T=m * (l**2 * theta.diff(t) ** 2 + l**2 * phi.diff(t) ** 2 * sp.sin(theta) ** 2) / 2,
-                            V=m * g * l * (1 + sp.cos(theta)), coordinates=[theta, phi], time=t)
+    model = LagrangianModel(
+        T=m * (l**2 * theta.diff(t) ** 2 + l**2 * phi.diff(t) ** 2 * sp.sin(theta) ** 2) / 2,
+        V=m * g * l * (1 + sp.cos(theta)),
+        coordinates=[theta, phi],
+        time=t,
+    )
     polar = model.to_system({m: MASS, l: LENGTH, g: G}, actuated=[])
     y0 = np.array([2.2, 0.4, 0.8, 2.5])  # θ from upright; φ' keeps the orbit off the poles
     ref = solve_ivp(lambda _, y: polar.derivative(y, np.zeros(0)), (0, 4.0), y0, **DOP)
@@ -100,8 +124,13 @@ def test_theta_phi_equations_agree_away_from_the_poles(system):
     def cartesian(y):
         th, ph, thd, phd = y
         r = LENGTH * np.array([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
-        v = LENGTH * np.array([thd * np.cos(th) * np.cos(ph) - phd * np.sin(th) * np.sin(ph),
-                               thd * np.cos(th) * np.sin(ph) + phd * np.sin(th) * np.cos(ph), -thd * np.sin(th)])
+        v = LENGTH * np.array(
+            [
+                thd * np.cos(th) * np.cos(ph) - phd * np.sin(th) * np.sin(ph),
+                thd * np.cos(th) * np.sin(ph) + phd * np.sin(th) * np.cos(ph),
+                -thd * np.sin(th),
+            ]
+        )
         return np.concatenate([r, v])
 
     states = run(system, cartesian(y0), np.zeros(2), 4.0, substeps=50)
@@ -118,11 +147,15 @@ def test_energy_and_lz_conserved_without_torque(system):
     worst = {}
     for substeps in (10, 20):
         rng = np.random.default_rng(1)
-        x0 = np.stack([state_from(rng.normal(size=3), rng.normal(size=3) * 2) for _ in range(3)])  # a batch of three orbits
+        x0 = np.stack(
+            [state_from(rng.normal(size=3), rng.normal(size=3) * 2) for _ in range(3)]
+        )  # a batch of three orbits
         states = run(system, x0, np.zeros((3, 2)), 20.0, substeps=substeps)
         inv0, inv = system.invariants(x0), system.invariants(states)
-        worst[substeps] = (np.max(np.abs(inv["energy"] - inv0["energy"])) / (MASS * G * LENGTH),
-                           np.max(np.abs(inv["angular_momentum_z"] - inv0["angular_momentum_z"])))
+        worst[substeps] = (
+            np.max(np.abs(inv["energy"] - inv0["energy"])) / (MASS * G * LENGTH),
+            np.max(np.abs(inv["angular_momentum_z"] - inv0["angular_momentum_z"])),
+        )
     assert worst[10][0] < 2e-5 and worst[10][1] < 1e-5
     assert worst[10][0] / worst[20][0] > 10 and worst[10][1] / worst[20][1] > 10
 
@@ -137,7 +170,9 @@ def test_rod_length_held(system):
     raw_stabilised = rk4(system.derivative, x0, np.zeros(2), 10.0, 2000)
     raw_free = rk4(free.derivative, x0, np.zeros(2), 10.0, 2000)
     assert abs(system.constraint_error(raw_stabilised)) < 1e-7  # measured 2.4e-8
-    assert abs(free.constraint_error(raw_free)) > 100 * abs(system.constraint_error(raw_stabilised))  # measured 6.2e-6
+    assert abs(free.constraint_error(raw_free)) > 100 * abs(
+        system.constraint_error(raw_stabilised)
+    )  # measured 6.2e-6
 
 
 def test_rk4_fourth_order_and_batching(system):
@@ -147,10 +182,14 @@ def test_rk4_fourth_order_and_batching(system):
     exact = solve_ivp(angular_momentum_reference, (0, 1.0), y0, args=(torque,), **DOP).y[:3, -1]
     errors = [np.max(np.abs(system.integrate(x0, torque, 1.0, n)[:3] - exact)) for n in (40, 80)]
     assert 12 < errors[0] / errors[1] < 20, errors
-    batch = np.stack([x0, state_from([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]), state_from([0, 0, -1], [0, 0, 0])])
+    batch = np.stack(
+        [x0, state_from([0.0, 0.0, 1.0], [0.1, 0.0, 0.0]), state_from([0, 0, -1], [0, 0, 0])]
+    )
     out = system.integrate(batch, np.tile(torque, (3, 1)), 0.05, 10)
     for i in range(3):
-        np.testing.assert_allclose(out[i], system.integrate(batch[i], torque, 0.05, 10), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            out[i], system.integrate(batch[i], torque, 0.05, 10), rtol=0, atol=1e-14
+        )
 
 
 def test_validate_state(system):

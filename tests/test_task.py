@@ -56,11 +56,15 @@ def _rollout(env_id, seed, path, monkeypatch, start=None, steps=300):
         env = gym.make(env_id)
         rng = np.random.default_rng(seed)
         obs, info = env.reset(seed=seed, options=None if start is None else {"state": start})
-        compiled = not isinstance(env.unwrapped._compiled.step, type(_rollout))  # a kernel, not a Python function
+        compiled = not isinstance(
+            env.unwrapped._compiled.step, type(_rollout)
+        )  # a kernel, not a Python function
         assert compiled == (path == "compiled" and fast.numba is not None)
         record = [(obs, 0.0, False, info)]
         for _ in range(steps):
-            obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.3, 1.3, env.action_space.shape))
+            obs, reward, terminated, truncated, info = env.step(
+                rng.uniform(-1.3, 1.3, env.action_space.shape)
+            )
             record.append((obs, reward, terminated, info))
             if terminated or truncated:
                 break
@@ -95,17 +99,23 @@ def test_compiled_driver_matches_the_reference_driver(env_id, monkeypatch):
     for seed in range(3):
         compiled_record, _ = _rollout(env_id, seed, "compiled", monkeypatch)
         _assert_same_steps(compiled_record, _rollout(env_id, seed, "numpy", monkeypatch)[0])
-        _assert_same_steps(compiled_record[:31], _rollout(env_id, seed, "reference", monkeypatch, steps=30)[0])
+        _assert_same_steps(
+            compiled_record[:31], _rollout(env_id, seed, "reference", monkeypatch, steps=30)[0]
+        )
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered in dot:RuntimeWarning")  # validate_state's np.linalg.norm
+@pytest.mark.filterwarnings(
+    "ignore:overflow encountered in dot:RuntimeWarning"
+)  # validate_state's np.linalg.norm
 @pytest.mark.parametrize("env_id", mech_envs.ENV_IDS)
 def test_a_numerically_bad_step_keeps_the_last_good_state(env_id, monkeypatch):
     """On both drivers: terminated, numerical_error, reward 0, the state and observation kept."""
     env = gym.make(env_id).unwrapped
     env.reset(seed=0)
     start = _doomed(env, env.state)
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # numpy warns of what the step then discards
+    with np.errstate(
+        over="ignore", invalid="ignore", divide="ignore"
+    ):  # numpy warns of what the step then discards
         fast_record, fast_env = _rollout(env_id, 0, "compiled", monkeypatch, start=start, steps=1)
         reference_record, _ = _rollout(env_id, 0, "reference", monkeypatch, start=start, steps=1)
     _, reward, terminated, info = fast_record[-1]
@@ -140,7 +150,12 @@ def _vector_rollout(env_id, path, monkeypatch):
         record = [envs.reset(seed=10)]
         for t in range(40):
             if t == 30:
-                record.append(envs.reset(seed=[None, 20, None, 21, None], options={"reset_mask": np.array([False, True, False, True, False])}))
+                record.append(
+                    envs.reset(
+                        seed=[None, 20, None, 21, None],
+                        options={"reset_mask": np.array([False, True, False, True, False])},
+                    )
+                )
             actions = rng.uniform(-1.3, 1.3, envs.action_space.shape)
             record.append(envs.step(actions))
     return record
@@ -151,7 +166,10 @@ def _vector_rollout(env_id, path, monkeypatch):
 def test_compiled_vector_env_matches_the_reference_driver(env_id, monkeypatch):
     """The vector env's compiled steps and starts (fresh rows among stepped ones, a partial reset)
     against the numpy driver over the same physics: every array of every step to 1e-12, info keys and masks."""
-    for fast_out, numpy_out in zip(_vector_rollout(env_id, "compiled", monkeypatch), _vector_rollout(env_id, "numpy", monkeypatch)):
+    for fast_out, numpy_out in zip(
+        _vector_rollout(env_id, "compiled", monkeypatch),
+        _vector_rollout(env_id, "numpy", monkeypatch),
+    ):
         *arrays_fast, info_fast = fast_out
         *arrays_numpy, info_numpy = numpy_out
         for a, b in zip(arrays_fast, arrays_numpy):
@@ -163,7 +181,9 @@ def test_compiled_vector_env_matches_the_reference_driver(env_id, monkeypatch):
             if key.startswith("_"):
                 np.testing.assert_array_equal(info_fast[key], info_numpy[key], err_msg=key)
             else:
-                np.testing.assert_allclose(info_fast[key], info_numpy[key], rtol=1e-12, atol=1e-12, err_msg=key)
+                np.testing.assert_allclose(
+                    info_fast[key], info_numpy[key], rtol=1e-12, atol=1e-12, err_msg=key
+                )
 
 
 # ----- a subclass that overrides a formula ------------------------------------------------------------
@@ -293,7 +313,11 @@ def test_the_kernels_are_keyed_on_every_module_they_compile_in():
         assert module in modules, module.__name__
     SlidingWedgeEnv().reset(seed=0)
     step = task_layer._formulas(SlidingWedgeEnv).kernels[0]
-    cells = [c.cell_contents for c in step.py_func.__closure__ if isinstance(c.cell_contents, int) and c.cell_contents > 2**40]
+    cells = [
+        c.cell_contents
+        for c in step.py_func.__closure__
+        if isinstance(c.cell_contents, int) and c.cell_contents > 2**40
+    ]
     assert cells == [task_layer.stamp_of(modules)]
 
 
@@ -313,7 +337,9 @@ def test_a_layout_without_info_entries():
     from mech_envs.envs.compiled import Layout
 
     layout = Layout(memory=(), start=(), terms=("a",), info=(), observation_dim=2)
-    observation, reward, terminated, info = layout.single(np.array([[1.5], [0.0], [0.0], [0.25], [3.0], [4.0]]))
+    observation, reward, terminated, info = layout.single(
+        np.array([[1.5], [0.0], [0.0], [0.25], [3.0], [4.0]])
+    )
     assert reward == 1.5 and not terminated and info == {"numerical_error": False, "reward_a": 0.25}
     assert observation.tolist() == [3.0, 4.0]
 
@@ -326,14 +352,21 @@ def test_the_kernels_cache_key_is_the_same_in_every_process():
     import subprocess
     import sys
 
-    code = ("import hashlib, gymnasium as gym, mech_envs\n"
-            "from numba.core.serialize import dumps\n"
-            "from mech_envs.envs import task\n"
-            "for env_id in mech_envs.ENV_IDS:\n"
-            "    env = gym.make(env_id).unwrapped\n"
-            "    f = task._formulas(type(env))\n"
-            "    for kernel in task._kernels(f, env.layout, env.system.control_dim, 0):\n"
-            "        if kernel is not None:\n"
-            "            print(hashlib.sha256(dumps(tuple(c.cell_contents for c in kernel.py_func.__closure__))).hexdigest())\n")
-    first, second = (subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout for _ in range(2))
+    code = (
+        "import hashlib, gymnasium as gym, mech_envs\n"
+        "from numba.core.serialize import dumps\n"
+        "from mech_envs.envs import task\n"
+        "for env_id in mech_envs.ENV_IDS:\n"
+        "    env = gym.make(env_id).unwrapped\n"
+        "    f = task._formulas(type(env))\n"
+        "    for kernel in task._kernels(f, env.layout, env.system.control_dim, 0):\n"
+        "        if kernel is not None:\n"
+        "            print(hashlib.sha256(dumps(tuple(c.cell_contents for c in kernel.py_func.__closure__))).hexdigest())\n"
+    )
+    first, second = (
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout
+        for _ in range(2)
+    )
     assert first == second and len(first.split()) >= 3 * len(mech_envs.ENV_IDS)

@@ -34,11 +34,22 @@ class CartEnv(MechEnv):
     {arguments}
     """
 
-    arguments = (Argument("mass", 1.0, "kg", validation.greater_than_zero),
-                 Argument("max_force", 1.0, "N at ``|action| = 1``", validation.at_least_zero),
-                 Argument("dt", 0.1, "s", validation.greater_than_zero),
-                 Argument("substeps", 4, "RK4 steps per step", validation.integer(1)))
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, booleans=("is_success",))
+    arguments = (
+        Argument("mass", 1.0, "kg", validation.greater_than_zero),
+        Argument("max_force", 1.0, "N at ``|action| = 1``", validation.at_least_zero),
+        Argument("dt", 0.1, "s", validation.greater_than_zero),
+        Argument("substeps", 4, "RK4 steps per step", validation.integer(1)),
+    )
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        booleans=("is_success",),
+    )
 
     def setup(self, render_mode):
         self.start_env(Track(), render_mode)
@@ -87,7 +98,9 @@ def test_the_toy_task_runs_compiled_and_matches_the_closed_form():
         assert hasattr(env._compiled.step, "py_func")  # the compiled driver, not the numpy one
     for _ in range(10):  # constant force 1 N on 2 kg for 1 s: x = x0 + t²/4 (RK4 is exact on it)
         obs, reward, terminated, truncated, info = env.step([1.0])
-    assert env.state[0] == pytest.approx(x0 + 0.25, abs=1e-12) and env.state[1] == pytest.approx(0.5, abs=1e-12)
+    assert env.state[0] == pytest.approx(x0 + 0.25, abs=1e-12) and env.state[1] == pytest.approx(
+        0.5, abs=1e-12
+    )
     assert reward == pytest.approx(-abs(env.state[0])) and info["momentum"] == pytest.approx(1.0)
     assert "mass" in CartEnv.__doc__ and CartEnv().mass == 1.0
     with pytest.raises(ValueError, match="mass"):

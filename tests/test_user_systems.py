@@ -31,7 +31,9 @@ def test_cartpole_from_t_and_v_is_gymnasiums_cartpole():
     """Gymnasium's CartPole-v1 step (Euler, tau 0.02) gives x'' and θ'' as its velocity change / tau."""
     model = cartpole.model()
     module = model.generated(actuated=[cartpole.x])
-    p = np.array([cartpole.PARAMETERS[sp.Symbol(name, positive=True)] for name in model.parameter_names()])
+    p = np.array(
+        [cartpole.PARAMETERS[sp.Symbol(name, positive=True)] for name in model.parameter_names()]
+    )
     rng = np.random.default_rng(0)
     env = CartPoleEnv()
     for _ in range(20):
@@ -39,10 +41,14 @@ def test_cartpole_from_t_and_v_is_gymnasiums_cartpole():
         action = int(rng.integers(2))
         env.state, env.steps_beyond_terminated = state.copy(), None
         env.step(action)
-        after = np.asarray(env.state, dtype=np.float64)  # the float64 state, not the float32 observation
+        after = np.asarray(
+            env.state, dtype=np.float64
+        )  # the float64 state, not the float32 observation
         gym_acc = (np.array([after[1], after[3]]) - state[[1, 3]]) / env.tau
         force = env.force_mag if action == 1 else -env.force_mag
-        ours = generated_rates(module, state[[0, 2, 1, 3]][None], np.array([[force]]), p)[0]  # ours: x, θ, x', θ'
+        ours = generated_rates(module, state[[0, 2, 1, 3]][None], np.array([[force]]), p)[
+            0
+        ]  # ours: x, θ, x', θ'
         np.testing.assert_allclose(ours[2:], gym_acc, rtol=1e-9, atol=1e-9)
 
 
@@ -50,11 +56,15 @@ def test_acrobot_from_t_and_v_is_gymnasiums_acrobot():
     """Gymnasium's Acrobot-v1 ``_dsdt`` (its "book" dynamics) at random states and torques."""
     model = acrobot.model()
     module = model.generated(actuated=[acrobot.theta2])
-    p = np.array([acrobot.PARAMETERS[sp.Symbol(name, positive=True)] for name in model.parameter_names()])
+    p = np.array(
+        [acrobot.PARAMETERS[sp.Symbol(name, positive=True)] for name in model.parameter_names()]
+    )
     rng = np.random.default_rng(1)
     env = AcrobotEnv()
     for _ in range(20):
-        state = rng.uniform([-np.pi, -np.pi, -4 * np.pi, -9 * np.pi], [np.pi, np.pi, 4 * np.pi, 9 * np.pi])
+        state = rng.uniform(
+            [-np.pi, -np.pi, -4 * np.pi, -9 * np.pi], [np.pi, np.pi, 4 * np.pi, 9 * np.pi]
+        )
         torque = rng.uniform(-1, 1)
         expected = np.array(env._dsdt(np.r_[state, torque])[:4])
         ours = generated_rates(module, state[None], np.array([[torque]]), p)[0]
@@ -70,7 +80,12 @@ def test_generated_rates_agree_with_the_lambdified_system():
     p = np.array([values[sp.Symbol(name, positive=True)] for name in model.parameter_names()])
     rng = np.random.default_rng(2)
     states, controls = rng.normal(size=(50, 6)), rng.normal(0, 5, (50, 1))
-    np.testing.assert_allclose(generated_rates(module, states, controls, p), system.derivative(states, controls), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        generated_rates(module, states, controls, p),
+        system.derivative(states, controls),
+        rtol=1e-10,
+        atol=1e-10,
+    )
     energy = np.array([module.energy(np.r_[s, 0.0], p) for s in states])
     np.testing.assert_allclose(energy, system.energy(states), rtol=1e-12)
 
@@ -91,15 +106,37 @@ def test_a_registered_system_is_reached_through_every_entry_point():
 
 def test_training_train_takes_a_users_module(tmp_path):
     out = tmp_path / "run"
-    command = [sys.executable, "-m", "training.train", "--env", cartpole.ENV_ID, "--gym-packages", "examples.cartpole",
-               "--timesteps", "256", "--n-envs", "2", "--out", str(out), "--no-progress"]
+    command = [
+        sys.executable,
+        "-m",
+        "training.train",
+        "--env",
+        cartpole.ENV_ID,
+        "--gym-packages",
+        "examples.cartpole",
+        "--timesteps",
+        "256",
+        "--n-envs",
+        "2",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert (out / "model.zip").exists() and '"gym_packages": [\n    "examples.cartpole"' in (out / "run.json").read_text()
-    evaluation = subprocess.run([sys.executable, "-m", "training.evaluate", str(out), "--episodes", "2", "--no-video"],
-                                capture_output=True, text=True, timeout=600)
+    assert (out / "model.zip").exists() and '"gym_packages": [\n    "examples.cartpole"' in (
+        out / "run.json"
+    ).read_text()
+    evaluation = subprocess.run(
+        [sys.executable, "-m", "training.evaluate", str(out), "--episodes", "2", "--no-video"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert evaluation.returncode == 0, evaluation.stderr[-2000:]
-    assert "trained" in evaluation.stdout and "classical" not in evaluation.stdout  # no classical baseline for a user's system
+    assert (
+        "trained" in evaluation.stdout and "classical" not in evaluation.stdout
+    )  # no classical baseline for a user's system
 
 
 # ----- the task builder ---------------------------------------------------------------------------------
@@ -107,7 +144,9 @@ def test_bounds_and_the_termination_condition_end_an_episode():
     env = gym.make(cartpole.ENV_ID).unwrapped
     env.reset(seed=0, options={"state": [0.0, 0.25, 0.0, 0.0]})  # θ = 0.25 rad > 12°
     _, reward, terminated, _, info = env.step([0.0])
-    assert terminated and reward == 1.0 and not info["is_success"]  # CartPole: +1 for the step that fails
+    assert (
+        terminated and reward == 1.0 and not info["is_success"]
+    )  # CartPole: +1 for the step that fails
     env.reset(seed=0, options={"state": [2.39, 0.0, 5.0, 0.0]})  # the cart runs off the track
     assert env.step([1.0])[2]
     obs, _ = env.reset(seed=0, options={"state": [0.0, 0.0, 0.0, 0.0]})
@@ -118,8 +157,12 @@ def test_bounds_and_the_termination_condition_end_an_episode():
 def test_the_alive_reward_and_the_quadratic_cost():
     t = sp.symbols("t")
     q = sp.Function("q")(t)
-    model = LagrangianModel(T=q.diff(t) ** 2 / 2, V=q**2 / 2, coordinates=[q], time=t)  # a unit oscillator
-    alive = LagrangianEnv(model, reward="alive", tolerance=2.0, state_cost=[1.0, 0.0], action_cost=0.0)
+    model = LagrangianModel(
+        T=q.diff(t) ** 2 / 2, V=q**2 / 2, coordinates=[q], time=t
+    )  # a unit oscillator
+    alive = LagrangianEnv(
+        model, reward="alive", tolerance=2.0, state_cost=[1.0, 0.0], action_cost=0.0
+    )
     alive.reset(seed=0, options={"state": [1.0, 0.0]})
     _, reward, *_ = alive.step([0.0])
     assert reward == pytest.approx(1.0 - abs(alive.state[0]) / 2.0, rel=1e-12)
@@ -135,7 +178,9 @@ def test_invariants_leave_out_the_momenta_that_forces_change():
     """A free particle in the plane pushed along x: p_x is changed by the force, p_y is conserved."""
     t = sp.symbols("t")
     x, y = sp.Function("x")(t), sp.Function("y")(t)
-    model = LagrangianModel(T=(x.diff(t) ** 2 + y.diff(t) ** 2) / 2, V=sp.Integer(0), coordinates=[x, y], time=t)
+    model = LagrangianModel(
+        T=(x.diff(t) ** 2 + y.diff(t) ** 2) / 2, V=sp.Integer(0), coordinates=[x, y], time=t
+    )
     env = LagrangianEnv(model, actuated=[x], initial_noise=1.0)
     env.reset(seed=0)
     info = env.step([1.0])[4]
@@ -149,7 +194,13 @@ def test_the_dials_take_the_users_zero_direction():
     model = LagrangianModel(T=theta.diff(t) ** 2 / 2, V=sp.cos(theta), coordinates=[theta], time=t)
     frames = {}
     for direction in ("up", "down"):
-        env = LagrangianEnv(model, angular=[theta], zero_direction=direction, render_mode="rgb_array", initial_noise=0.0)
+        env = LagrangianEnv(
+            model,
+            angular=[theta],
+            zero_direction=direction,
+            render_mode="rgb_array",
+            initial_noise=0.0,
+        )
         env.reset(seed=0)
         frames[direction] = env.render()
     blue = lambda f: np.argwhere((f[..., 2] > 150) & (f[..., 0] < 90))[:, 0].mean()  # noqa: E731  (rows of the hand)
@@ -168,9 +219,13 @@ def test_checkers_pickling_and_seeding():
     a.reset(seed=5)
     a.step([0.3])
     b = pickle.loads(pickle.dumps(a.unwrapped))
-    np.testing.assert_array_equal(a.unwrapped.step([0.2])[0], b.step([0.2])[0])  # mid-episode, the same next step
+    np.testing.assert_array_equal(
+        a.unwrapped.step([0.2])[0], b.step([0.2])[0]
+    )  # mid-episode, the same next step
     c = gym.make(double_pendulum_on_cart.ENV_ID)
-    np.testing.assert_array_equal(c.reset(seed=5)[0], gym.make(double_pendulum_on_cart.ENV_ID).reset(seed=5)[0])
+    np.testing.assert_array_equal(
+        c.reset(seed=5)[0], gym.make(double_pendulum_on_cart.ENV_ID).reset(seed=5)[0]
+    )
 
 
 # ----- the cache ----------------------------------------------------------------------------------------
@@ -179,23 +234,41 @@ def test_generated_formulas_are_cached_by_the_model(tmp_path, monkeypatch):
     t = sp.symbols("t")
     q = sp.Function("q")(t)
     k = sp.Symbol("k", positive=True)
-    first = LagrangianModel(T=q.diff(t) ** 2 / 2, V=k * q**2 / 2, coordinates=[q], time=t).generated()
+    first = LagrangianModel(
+        T=q.diff(t) ** 2 / 2, V=k * q**2 / 2, coordinates=[q], time=t
+    ).generated()
     files = sorted((tmp_path / "generated").glob("*.py"))
     assert len(files) == 1 and files[0].stem == first.__name__
     written = files[0].stat().st_mtime_ns
     calls = []
-    again = codegen.load(first.__name__.rsplit("_", 1)[-1], lambda: calls.append(1) or "")  # a second process: no derivation
+    again = codegen.load(
+        first.__name__.rsplit("_", 1)[-1], lambda: calls.append(1) or ""
+    )  # a second process: no derivation
     assert again is first and not calls and files[0].stat().st_mtime_ns == written
-    changed = LagrangianModel(T=q.diff(t) ** 2 / 2, V=k * q**4 / 4, coordinates=[q], time=t).generated()
-    assert changed.__name__ != first.__name__ and len(list((tmp_path / "generated").glob("*.py"))) == 2
+    changed = LagrangianModel(
+        T=q.diff(t) ** 2 / 2, V=k * q**4 / 4, coordinates=[q], time=t
+    ).generated()
+    assert (
+        changed.__name__ != first.__name__ and len(list((tmp_path / "generated").glob("*.py"))) == 2
+    )
 
 
 def test_a_second_process_builds_the_env_from_the_cache():
-    code = "import time; t = time.perf_counter(); import examples.double_pendulum_on_cart as d, gymnasium as gym\n" \
-           "e = gym.make(d.ENV_ID); e.reset(seed=0); e.step([0.0]); print(time.perf_counter() - t)"
-    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)  # warm: compiles if needed
-    seconds = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, timeout=600).stdout)
-    assert seconds < 10  # the README quotes the measured figure; this only catches a cache that never hits
+    code = (
+        "import time; t = time.perf_counter(); import examples.double_pendulum_on_cart as d, gymnasium as gym\n"
+        "e = gym.make(d.ENV_ID); e.reset(seed=0); e.step([0.0]); print(time.perf_counter() - t)"
+    )
+    subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, timeout=600
+    )  # warm: compiles if needed
+    seconds = float(
+        subprocess.run(
+            [sys.executable, "-c", code], check=True, capture_output=True, text=True, timeout=600
+        ).stdout
+    )
+    assert (
+        seconds < 10
+    )  # the README quotes the measured figure; this only catches a cache that never hits
 
 
 # ----- bad input ----------------------------------------------------------------------------------------
@@ -205,7 +278,9 @@ def test_bad_models_and_specs_are_refused_clearly():
     with pytest.raises(TypeError, match="not a string"):
         LagrangianModel(T="q'**2/2", V=sp.Integer(0), coordinates=[q], time=t)
     with pytest.raises(ValueError, match="function of time"):
-        LagrangianModel(T=sp.Symbol("v") ** 2, V=sp.Integer(0), coordinates=[sp.Symbol("q")], time=t)
+        LagrangianModel(
+            T=sp.Symbol("v") ** 2, V=sp.Integer(0), coordinates=[sp.Symbol("q")], time=t
+        )
     model = LagrangianModel(T=q.diff(t) ** 2 / 2, V=sp.Symbol("k") * q**2, coordinates=[q], time=t)
     with pytest.raises(ValueError, match="do not contain.*kk"):
         LagrangianEnv(model, parameters={sp.Symbol("k"): 1.0, sp.Symbol("kk"): 2.0})
@@ -213,7 +288,12 @@ def test_bad_models_and_specs_are_refused_clearly():
         LagrangianEnv(model)
     # the notes' spherical pendulum in (θ, φ): M = diag(1, sin²θ) is singular at the pole θ = 0
     theta, phi = sp.Function("theta")(t), sp.Function("phi")(t)
-    polar = LagrangianModel(T=(theta.diff(t) ** 2 + sp.sin(theta) ** 2 * phi.diff(t) ** 2) / 2, V=sp.cos(theta), coordinates=[theta, phi], time=t)
+    polar = LagrangianModel(
+        T=(theta.diff(t) ** 2 + sp.sin(theta) ** 2 * phi.diff(t) ** 2) / 2,
+        V=sp.cos(theta),
+        coordinates=[theta, phi],
+        time=t,
+    )
     with pytest.raises(ValueError, match="singular at the start state"):
         LagrangianEnv(polar, actuated=[theta])
     with pytest.raises(ValueError, match="namespace/Name-v0"):

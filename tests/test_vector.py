@@ -74,7 +74,9 @@ def test_vector_env_replays_single_envs(env_id, kwargs):
                 o, r, te, tr, inf = env.step(actions[i])
             np.testing.assert_array_equal(obs[i], o)
             assert reward[i] == r and terminated[i] == te and truncated[i] == tr
-            np.testing.assert_allclose(envs.episodes.states[i], env.unwrapped.state, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                envs.episodes.states[i], env.unwrapped.state, rtol=0, atol=1e-12
+            )
             assert_info_row(info, i, inf)
         done = terminated | truncated
         ends += int(done.sum())
@@ -91,7 +93,9 @@ def test_seeds_reset_mask_and_given_states():
     np.testing.assert_array_equal(obs[0], gym.make(env_id).reset(seed=5)[0])
     np.testing.assert_array_equal(obs[2], gym.make(env_id).reset(seed=7)[0])
     before = envs.states
-    obs, _ = envs.reset(seed=[None, 3, None], options={"reset_mask": np.array([False, True, False])})
+    obs, _ = envs.reset(
+        seed=[None, 3, None], options={"reset_mask": np.array([False, True, False])}
+    )
     np.testing.assert_array_equal(envs.states[[0, 2]], before[[0, 2]])
     np.testing.assert_array_equal(obs[1], gym.make(env_id).reset(seed=3)[0])
     envs.reset(options={"state": before})
@@ -131,7 +135,11 @@ def test_vector_numerical_trouble_is_per_row(env_id, monkeypatch):
 
     monkeypatch.setattr(system, "integrate", nan_in_row_1)
     obs, reward, terminated, truncated, info = envs.step(np.zeros(envs.action_space.shape))
-    assert terminated.tolist() == [False, True, False] and info["numerical_error"].tolist() == [False, True, False]
+    assert terminated.tolist() == [False, True, False] and info["numerical_error"].tolist() == [
+        False,
+        True,
+        False,
+    ]
     assert np.all(np.isfinite(obs)) and reward[1] == 0.0
     np.testing.assert_array_equal(obs[1], obs0[1])
     reward_keys = [k for k in info if k.startswith("reward_")]
@@ -182,15 +190,21 @@ def test_sb3_adapter_matches_dummy_vec_env(env_id, kwargs):
 
 def test_sb3_attributes_and_methods():
     venv = mech_envs.make_sb3_vec_env("mech_envs/IntermediateAxis-v0", 3, seed=0)
-    assert venv.get_attr("spin_rate") == [1.0, 1.0, 1.0] and venv.get_attr("dt", indices=[1]) == [0.1]
+    assert venv.get_attr("spin_rate") == [1.0, 1.0, 1.0] and venv.get_attr("dt", indices=[1]) == [
+        0.1
+    ]
     venv.set_attr("action_cost", 0.5)
     assert venv.get_attr("action_cost") == [0.5] * 3
     with pytest.raises(ValueError, match="set_attr"):
         venv.set_attr("action_cost", 0.1, indices=[0])
-    assert venv.env_method("physical_control", np.zeros(3), np.r_[1.0, np.zeros(6)], indices=[0, 2])[1].shape == (3,)
+    assert venv.env_method(
+        "physical_control", np.zeros(3), np.r_[1.0, np.zeros(6)], indices=[0, 2]
+    )[1].shape == (3,)
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * 3
     assert venv.seed(3) == [3, 4, 5]
-    np.testing.assert_array_equal(venv.reset()[1], gym.make("mech_envs/IntermediateAxis-v0").reset(seed=4)[0])
+    np.testing.assert_array_equal(
+        venv.reset()[1], gym.make("mech_envs/IntermediateAxis-v0").reset(seed=4)[0]
+    )
     venv.set_attr("action_cost", 0.25)  # takes effect at once, compiled step or not
     _, _, _, infos = venv.step(np.ones((3, 3)))
     assert [info["reward_action"] for info in infos] == [-0.75] * 3
@@ -200,9 +214,13 @@ def test_sb3_attributes_and_methods():
 def test_sb3_algorithms_run_on_the_adapter(algo):
     import stable_baselines3 as sb3
 
-    venv = mech_envs.make_sb3_vec_env("mech_envs/NutationDamping-v0", 4, seed=0, monitor=True, max_episode_steps=50)
+    venv = mech_envs.make_sb3_vec_env(
+        "mech_envs/NutationDamping-v0", 4, seed=0, monitor=True, max_episode_steps=50
+    )
     if algo == "PPO":
-        model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
+        model = sb3.PPO(
+            "MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu"
+        )
     else:  # one gradient step per 4 env-steps collected
         model = sb3.SAC("MlpPolicy", venv, learning_starts=100, batch_size=32, seed=0, device="cpu")
     model.learn(total_timesteps=300)
@@ -210,11 +228,16 @@ def test_sb3_algorithms_run_on_the_adapter(algo):
     assert len(model.ep_info_buffer) > 0  # episodes ended, and VecMonitor reported them
 
 
-_M = fields(*intermediate_axis.M._fields, "effort", name="Memory")  # the task's memory, then the effort
+_M = fields(
+    *intermediate_axis.M._fields, "effort", name="Memory"
+)  # the task's memory, then the effort
 _I = fields(*intermediate_axis.I._fields, "effort", name="Info")
 _A = intermediate_axis.A
-_begin, _remember, _info = (intermediate_axis.IntermediateAxisEnv.begin, intermediate_axis.IntermediateAxisEnv.remember,
-                            intermediate_axis.IntermediateAxisEnv.info)
+_begin, _remember, _info = (
+    intermediate_axis.IntermediateAxisEnv.begin,
+    intermediate_axis.IntermediateAxisEnv.remember,
+    intermediate_axis.IntermediateAxisEnv.info,
+)
 
 
 class _ActionBookkeeping(intermediate_axis.IntermediateAxisEnv):

@@ -54,7 +54,9 @@ def plot_spin(runs: dict, path: pathlib.Path, max_angle: float) -> None:
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", default="runs/demo", type=pathlib.Path)
     parser.add_argument("--timesteps", type=int, default=DEMO_TIMESTEPS)
     parser.add_argument("--seed", type=int, default=0)
@@ -66,10 +68,20 @@ def main(argv=None) -> None:
     agent_dir = args.out / "agent"
     if args.timesteps > 0:
         print(f"[1/3] training PPO on {ENV_ID} for {args.timesteps} steps ...", flush=True)
-        record = train(ENV_ID, "ppo", args.timesteps, args.seed, out=agent_dir, progress_bar=True, overwrite=True)
+        record = train(
+            ENV_ID,
+            "ppo",
+            args.timesteps,
+            args.seed,
+            out=agent_dir,
+            progress_bar=True,
+            overwrite=True,
+        )
         print(f"      {record['timesteps']} steps in {record['wall_s']} s", flush=True)
     print(f"[2/3] evaluating on {args.episodes} seeded episodes ...", flush=True)
-    summary = evaluate.evaluate_run(agent_dir if args.timesteps > 0 else None, ENV_ID, args.episodes, out=args.out)
+    summary = evaluate.evaluate_run(
+        agent_dir if args.timesteps > 0 else None, ENV_ID, args.episodes, out=args.out
+    )
 
     print("[3/3] drawing the spin ...", flush=True)
     probe = gym.make(ENV_ID)
@@ -80,16 +92,27 @@ def main(argv=None) -> None:
     policies["uncontrolled (zero torque)"] = evaluate.baseline_policy("zero", probe)
     # termination switched off so that the uncontrolled tumble shows in full
     env = gym.make(ENV_ID, render_mode="rgb_array", max_angle=np.pi, min_spin=0.0)
-    shown = {name: evaluate.run_episode(env, policy, evaluate.EVAL_SEED, frames=True, info_keys=("spin_angle",)) for name, policy in policies.items()}
+    shown = {
+        name: evaluate.run_episode(
+            env, policy, evaluate.EVAL_SEED, frames=True, info_keys=("spin_angle",)
+        )
+        for name, policy in policies.items()
+    }
     plot_spin(shown, args.out / "spin.png", max_angle=probe.unwrapped.max_angle)
-    evaluate.write_gif({k: v["frames"] for k, v in shown.items()}, args.out / "tumble.gif", 2 * probe.unwrapped.dt)
+    evaluate.write_gif(
+        {k: v["frames"] for k, v in shown.items()}, args.out / "tumble.gif", 2 * probe.unwrapped.dt
+    )
 
     wall = time.time() - start
-    (args.out / "summary.json").write_text(json.dumps({**summary, "demo_wall_s": round(wall, 1)}, indent=2))
+    (args.out / "summary.json").write_text(
+        json.dumps({**summary, "demo_wall_s": round(wall, 1)}, indent=2)
+    )
     print(f"\n{ENV_ID}: hold the spin of I = (1/2, 1/3, 1/4) about its unstable axis for 30 s")
     print(f"{'policy':>10} | {'return (of 300)':>16} | held (<5 deg all episode)")
     for name, r in summary["results"].items():
-        print(f"{name:>10} | {r['return_mean']:7.1f} ± {r['return_std']:5.1f} | {r['success_rate']:.0%}")
+        print(
+            f"{name:>10} | {r['return_mean']:7.1f} ± {r['return_std']:5.1f} | {r['success_rate']:.0%}"
+        )
     print(f"\nwrote {args.out}/report.md (plots, video), spin.png, tumble.gif in {wall:.0f} s")
 
 

@@ -43,7 +43,9 @@ def baseline_policy(name: str, env: gym.Env, seed: int = 0) -> Policy:
         zero = np.zeros(env.action_space.shape, dtype=np.float32)
         return lambda obs: zero
     if name == "random":
-        space = gym.spaces.Box(env.action_space.low, env.action_space.high, dtype=np.float32, seed=seed)
+        space = gym.spaces.Box(
+            env.action_space.low, env.action_space.high, dtype=np.float32, seed=seed
+        )
         return lambda obs: space.sample()
     if name == "classical":
         controller = classical_controller(env)
@@ -74,7 +76,9 @@ def trained_policy(run_dir: pathlib.Path) -> tuple[Policy, dict]:
     return act, record
 
 
-def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, info_keys: tuple[str, ...] = ()) -> dict:
+def run_episode(
+    env: gym.Env, policy: Policy, seed: int, frames: bool = False, info_keys: tuple[str, ...] = ()
+) -> dict:
     """One seeded episode: return, length, success, control impulse ∫|u| dt, the observations and
     physical states of every step, the ``info_keys`` of every step (and frames every other step), and
     the last step's whole ``info`` (``final_info``)."""
@@ -85,7 +89,16 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, i
     total, impulse, steps, done = 0.0, 0.0, 0, False
     while not done:
         action = np.asarray(policy(obs), dtype=np.float32)
-        impulse += float(np.linalg.norm(task.physical_control(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0), task.state))) * task.dt
+        impulse += (
+            float(
+                np.linalg.norm(
+                    task.physical_control(
+                        np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0), task.state
+                    )
+                )
+            )
+            * task.dt
+        )
         obs, reward, terminated, truncated, info = env.step(action)
         total, steps, done = total + reward, steps + 1, terminated or truncated
         observations.append(obs)
@@ -94,20 +107,38 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, frames: bool = False, i
             recorded[key].append(info[key])
         if frames and steps % 2 == 0:
             images.append(env.render())
-    return {"return": total, "length": steps, "success": bool(info.get("is_success", False)), "impulse": impulse,
-            "terminated": terminated, "numerical_error": bool(info.get("numerical_error", False)),
-            "observations": np.array(observations), "states": np.array(states), "t": np.arange(steps + 1) * task.dt,
-            "info": {k: np.array(v) for k, v in recorded.items()}, "final_info": info, "frames": images}
+    return {
+        "return": total,
+        "length": steps,
+        "success": bool(info.get("is_success", False)),
+        "impulse": impulse,
+        "terminated": terminated,
+        "numerical_error": bool(info.get("numerical_error", False)),
+        "observations": np.array(observations),
+        "states": np.array(states),
+        "t": np.arange(steps + 1) * task.dt,
+        "info": {k: np.array(v) for k, v in recorded.items()},
+        "final_info": info,
+        "frames": images,
+    }
 
 
-def evaluate_policy(env_id: str, policy: Policy, episodes: int, env_kwargs: dict | None = None) -> dict:
+def evaluate_policy(
+    env_id: str, policy: Policy, episodes: int, env_kwargs: dict | None = None
+) -> dict:
     """Summary statistics over ``episodes`` seeded episodes."""
     env = gym.make(env_id, **(env_kwargs or {}))
     rows = [run_episode(env, policy, EVAL_SEED + k) for k in range(episodes)]
     returns = np.array([r["return"] for r in rows])
-    return {"episodes": episodes, "return_mean": float(returns.mean()), "return_std": float(returns.std()),
-            "success_rate": float(np.mean([r["success"] for r in rows])), "length_mean": float(np.mean([r["length"] for r in rows])),
-            "impulse_mean": float(np.mean([r["impulse"] for r in rows])), "numerical_errors": int(sum(r["numerical_error"] for r in rows))}
+    return {
+        "episodes": episodes,
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
+        "length_mean": float(np.mean([r["length"] for r in rows])),
+        "impulse_mean": float(np.mean([r["impulse"] for r in rows])),
+        "numerical_errors": int(sum(r["numerical_error"] for r in rows)),
+    }
 
 
 def learning_curve(run_dir: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
@@ -129,7 +160,9 @@ def learning_curve(run_dir: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps), np.array(returns)
 
 
-def plot_learning_curve(run_dir: pathlib.Path, path: pathlib.Path, references: dict[str, float]) -> None:
+def plot_learning_curve(
+    run_dir: pathlib.Path, path: pathlib.Path, references: dict[str, float]
+) -> None:
     import matplotlib.pyplot as plt
 
     steps, returns = learning_curve(run_dir)
@@ -138,7 +171,9 @@ def plot_learning_curve(run_dir: pathlib.Path, path: pathlib.Path, references: d
         window = max(1, len(returns) // 50)
         smooth = np.convolve(returns, np.ones(window) / window, mode="valid")
         ax.plot(steps, returns, ".", ms=2, alpha=0.3, color="tab:blue")
-        ax.plot(steps[window - 1:], smooth, color="tab:blue", label="training episodes (running mean)")
+        ax.plot(
+            steps[window - 1 :], smooth, color="tab:blue", label="training episodes (running mean)"
+        )
     for (name, value), color in zip(references.items(), ("tab:green", "tab:gray", "tab:orange")):
         ax.axhline(value, ls="--", color=color, label=f"{name} (eval mean)")
     ax.set_xlabel("environment steps")
@@ -170,7 +205,9 @@ def plot_trajectories(episodes: dict[str, dict], dt: float, path: pathlib.Path) 
     plt.close(fig)
 
 
-def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: float, fps: int = 15) -> None:
+def write_gif(
+    tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: float, fps: int = 15
+) -> None:
     from PIL import Image, ImageDraw, ImageFont
 
     try:  # Pillow's own scalable font (with FreeType); its tiny bitmap font squeezes the spaces out
@@ -181,21 +218,39 @@ def write_gif(tiles: dict[str, list], path: pathlib.Path, seconds_per_frame: flo
     n = max(len(v) for v in tiles.values())
     images = []
     for i in range(n):
-        row = [tiles[k][min(i, len(tiles[k]) - 1)] for k in names]  # a finished episode holds its last frame
+        row = [
+            tiles[k][min(i, len(tiles[k]) - 1)] for k in names
+        ]  # a finished episode holds its last frame
         image = Image.fromarray(np.hstack(row))
         draw = ImageDraw.Draw(image)
         for j, name in enumerate(names):
             draw.text((10 + j * row[0].shape[1], 10), name, fill=(20, 20, 20), font=font)
             if i >= len(tiles[name]):  # its episode ended (terminated): the last frame stays
-                draw.text((10 + j * row[0].shape[1], 30), f"episode ended at t = {(len(tiles[name]) - 1) * seconds_per_frame:.2f} s",
-                          fill=(170, 30, 30), font=font)
-        draw.text((10, row[0].shape[0] - 24), f"t = {i * seconds_per_frame:5.2f} s", fill=(20, 20, 20), font=font)
+                draw.text(
+                    (10 + j * row[0].shape[1], 30),
+                    f"episode ended at t = {(len(tiles[name]) - 1) * seconds_per_frame:.2f} s",
+                    fill=(170, 30, 30),
+                    font=font,
+                )
+        draw.text(
+            (10, row[0].shape[0] - 24),
+            f"t = {i * seconds_per_frame:5.2f} s",
+            fill=(20, 20, 20),
+            font=font,
+        )
         images.append(image.convert("P", palette=Image.ADAPTIVE))
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
 
 
-def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int = 20, out: pathlib.Path | None = None,
-                 baselines=BASELINES, video: bool = True, explicit=()) -> dict:
+def evaluate_run(
+    run_dir: pathlib.Path | None,
+    env_id: str | None,
+    episodes: int = 20,
+    out: pathlib.Path | None = None,
+    baselines=BASELINES,
+    video: bool = True,
+    explicit=(),
+) -> dict:
     """Evaluate a run (or only the baselines when ``run_dir`` is None); write the report files.
     ``explicit``: the baselines asked for by name (a missing classical controller is then an error)."""
     policies: dict[str, Policy] = {}
@@ -210,13 +265,23 @@ def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int
     for name in baselines:
         if name == "classical" and not has_classical_controller(probe):
             if name in explicit:
-                raise ValueError(f"{env_id} has no classical controller (mech_envs.controllers): a baseline of the suite's ids")
+                raise ValueError(
+                    f"{env_id} has no classical controller (mech_envs.controllers): a baseline of the suite's ids"
+                )
             continue  # a user's own system: no classical baseline to compare with
         policies[name] = baseline_policy(name, probe)
-    results = {name: evaluate_policy(env_id, policy, episodes, env_kwargs) for name, policy in policies.items()}
+    results = {
+        name: evaluate_policy(env_id, policy, episodes, env_kwargs)
+        for name, policy in policies.items()
+    }
     out = pathlib.Path(out or run_dir or pathlib.Path("runs") / f"baseline_{env_id.split('/')[-1]}")
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"env": env_id, "env_kwargs": env_kwargs, "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1], "results": results}
+    summary = {
+        "env": env_id,
+        "env_kwargs": env_kwargs,
+        "eval_seeds": [EVAL_SEED, EVAL_SEED + episodes - 1],
+        "results": results,
+    }
     if record:
         summary["run"] = {k: record[k] for k in ("algo", "seed", "timesteps", "wall_s", "commit")}
     (out / "eval.json").write_text(json.dumps(summary, indent=2))
@@ -225,12 +290,22 @@ def evaluate_run(run_dir: pathlib.Path | None, env_id: str | None, episodes: int
     # pictures of one episode (the first evaluation seed) under the trained policy and the baselines
     shown = [k for k in ("trained", "zero", "classical") if k in policies] or list(policies)
     env = gym.make(env_id, render_mode="rgb_array" if video else None, **env_kwargs)
-    episodes_shown = {name: run_episode(env, policies[name], EVAL_SEED, frames=video) for name in shown}
+    episodes_shown = {
+        name: run_episode(env, policies[name], EVAL_SEED, frames=video) for name in shown
+    }
     plot_trajectories(episodes_shown, probe.unwrapped.dt, out / "trajectories.png")
     if video:
-        write_gif({k: v["frames"] for k, v in episodes_shown.items()}, out / "episode.gif", 2 * probe.unwrapped.dt)
+        write_gif(
+            {k: v["frames"] for k, v in episodes_shown.items()},
+            out / "episode.gif",
+            2 * probe.unwrapped.dt,
+        )
     if run_dir is not None:
-        plot_learning_curve(run_dir, out / "learning_curve.png", {k: results[k]["return_mean"] for k in ("classical", "zero", "random") if k in results})
+        plot_learning_curve(
+            run_dir,
+            out / "learning_curve.png",
+            {k: results[k]["return_mean"] for k in ("classical", "zero", "random") if k in results},
+        )
     write_report(out, summary, has_curve=run_dir is not None, video=video)
     return summary
 
@@ -239,12 +314,21 @@ def write_report(out: pathlib.Path, summary: dict, has_curve: bool, video: bool)
     lines = [f"# {summary['env']}", ""]
     if "run" in summary:
         r = summary["run"]
-        lines += [f"Trained: {r['algo'].upper()}, seed {r['seed']}, {r['timesteps']} steps, {r['wall_s']} s wall, commit {r['commit']}.", ""]
+        lines += [
+            f"Trained: {r['algo'].upper()}, seed {r['seed']}, {r['timesteps']} steps, {r['wall_s']} s wall, commit {r['commit']}.",
+            "",
+        ]
     n = next(iter(summary["results"].values()))["episodes"]
-    lines += [f"{n} evaluation episodes per policy, seeds {summary['eval_seeds'][0]}–{summary['eval_seeds'][1]}.", "",
-              "| policy | return (mean ± std) | success rate | mean length | control impulse ∫\\|u\\| dt |", "|---|---|---|---|---|"]
+    lines += [
+        f"{n} evaluation episodes per policy, seeds {summary['eval_seeds'][0]}–{summary['eval_seeds'][1]}.",
+        "",
+        "| policy | return (mean ± std) | success rate | mean length | control impulse ∫\\|u\\| dt |",
+        "|---|---|---|---|---|",
+    ]
     for name, r in summary["results"].items():
-        lines.append(f"| {name} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['success_rate']:.0%} | {r['length_mean']:.0f} | {r['impulse_mean']:.4g} |")
+        lines.append(
+            f"| {name} | {r['return_mean']:.2f} ± {r['return_std']:.2f} | {r['success_rate']:.0%} | {r['length_mean']:.0f} | {r['impulse_mean']:.4g} |"
+        )
     lines.append("")
     if has_curve:
         lines += ["![learning curve](learning_curve.png)", ""]
@@ -255,25 +339,50 @@ def write_report(out: pathlib.Path, summary: dict, has_curve: bool, video: bool)
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("run_dir", nargs="?", type=pathlib.Path)
-    parser.add_argument("--baseline", choices=BASELINES, action="extend", nargs="+", metavar="NAME",
-                        help=f"evaluate only these baselines, of {', '.join(BASELINES)} (with --env; a RUN_DIR goes before it)")
+    parser.add_argument(
+        "--baseline",
+        choices=BASELINES,
+        action="extend",
+        nargs="+",
+        metavar="NAME",
+        help=f"evaluate only these baselines, of {', '.join(BASELINES)} (with --env; a RUN_DIR goes before it)",
+    )
     parser.add_argument("--env", default=None)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", type=pathlib.Path, default=None)
     parser.add_argument("--no-video", action="store_true")
-    parser.add_argument("--gym-packages", nargs="+", default=[], metavar="MODULE", help="modules to import first (they register the ids)")
+    parser.add_argument(
+        "--gym-packages",
+        nargs="+",
+        default=[],
+        metavar="MODULE",
+        help="modules to import first (they register the ids)",
+    )
     args = parser.parse_args(argv)
     if args.run_dir is None and not (args.baseline and args.env):
         parser.error("give RUN_DIR, or --baseline NAME with --env ID")
     if args.run_dir is not None and not (args.run_dir / "run.json").exists():
-        parser.error(f"{args.run_dir} is not a run directory (no run.json): train one with python -m training.train")
+        parser.error(
+            f"{args.run_dir} is not a run directory (no run.json): train one with python -m training.train"
+        )
     import_packages(args.gym_packages)
-    summary = evaluate_run(args.run_dir, args.env, args.episodes, args.out, tuple(args.baseline or BASELINES), not args.no_video,
-                           explicit=tuple(args.baseline or ()))
+    summary = evaluate_run(
+        args.run_dir,
+        args.env,
+        args.episodes,
+        args.out,
+        tuple(args.baseline or BASELINES),
+        not args.no_video,
+        explicit=tuple(args.baseline or ()),
+    )
     for name, r in summary["results"].items():
-        print(f"{name:>10}: return {r['return_mean']:9.2f} ± {r['return_std']:.2f}   success {r['success_rate']:.0%}")
+        print(
+            f"{name:>10}: return {r['return_mean']:9.2f} ± {r['return_std']:.2f}   success {r['success_rate']:.0%}"
+        )
     print(f"wrote {summary['out']}/report.md, eval.json and the pictures")
 
 

@@ -19,7 +19,11 @@ import numpy as np
 import mech_envs  # noqa: F401  (registers the ids)
 from training.evaluate import baseline_policy, run_episode
 
-GRAVITATION_IDS = ("mech_envs/KeplerTransfer-v0", "mech_envs/ThreeBodyStationKeeping-v0", "mech_envs/ThreeBodyTransfer-v0")
+GRAVITATION_IDS = (
+    "mech_envs/KeplerTransfer-v0",
+    "mech_envs/ThreeBodyStationKeeping-v0",
+    "mech_envs/ThreeBodyTransfer-v0",
+)
 
 
 def play(env, policy: str, seed: int):
@@ -40,14 +44,23 @@ def main(argv=None):
             runs = [play(env, policy, seed) for seed in range(args.episodes)]
             success = np.array([info["is_success"] for _, _, info in runs])
             dv = np.array([info["delta_v"] for _, _, info in runs])
-            crashed = sum(bool(info.get("collided", False) or info.get("fell_into_sun", False)) for _, _, info in runs)
-            print(f"{env_id} {policy:9s} success {success.sum()}/{len(runs)}  Δv mean {dv.mean():.4f} [{dv.min():.4f}, {dv.max():.4f}]"
-                  f"  return {np.mean([r for r, _, _ in runs]):.2f}  steps {np.mean([n for _, n, _ in runs]):.0f}"
-                  f"  crashed {crashed}  escaped {sum(bool(info.get('escaped', False)) for _, _, info in runs)}"
-                  f"  numerical_error {sum(info['numerical_error'] for _, _, info in runs)}  ({time.time() - start:.0f} s)", flush=True)
+            crashed = sum(
+                bool(info.get("collided", False) or info.get("fell_into_sun", False))
+                for _, _, info in runs
+            )
+            print(
+                f"{env_id} {policy:9s} success {success.sum()}/{len(runs)}  Δv mean {dv.mean():.4f} [{dv.min():.4f}, {dv.max():.4f}]"
+                f"  return {np.mean([r for r, _, _ in runs]):.2f}  steps {np.mean([n for _, n, _ in runs]):.0f}"
+                f"  crashed {crashed}  escaped {sum(bool(info.get('escaped', False)) for _, _, info in runs)}"
+                f"  numerical_error {sum(info['numerical_error'] for _, _, info in runs)}  ({time.time() - start:.0f} s)",
+                flush=True,
+            )
             if policy == "zero":
                 keys = [k for k in runs[0][2] if k.endswith("_drift")]
-                print("    zero-action drift at the end, max over seeds: " + ", ".join(f"{k} {max(info[k] for _, _, info in runs):.1e}" for k in keys))
+                print(
+                    "    zero-action drift at the end, max over seeds: "
+                    + ", ".join(f"{k} {max(info[k] for _, _, info in runs):.1e}" for k in keys)
+                )
         if "hohmann_delta_v" in runs[0][2]:
             print(f"    Hohmann Δv: {runs[0][2]['hohmann_delta_v']:.4f}")
 

@@ -15,7 +15,17 @@ from typing import Any
 import yaml
 
 HYPERPARAMS_DIR = pathlib.Path(__file__).parent / "hyperparams"
-ZOO_ONLY_KEYS = ("n_timesteps", "n_envs", "policy", "normalize", "env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
+ZOO_ONLY_KEYS = (
+    "n_timesteps",
+    "n_envs",
+    "policy",
+    "normalize",
+    "env_wrapper",
+    "frame_stack",
+    "callback",
+    "vec_env_wrapper",
+    "normalize_kwargs",
+)
 
 
 def load(algo: str, env_id: str, path: pathlib.Path | None = None) -> dict[str, Any]:
@@ -52,7 +62,12 @@ def parse_policy_kwargs(text: str | dict) -> dict[str, Any]:
     if isinstance(text, dict):
         return text
     node = ast.parse(text, mode="eval").body
-    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args):
+    if not (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Name)
+        and node.func.id == "dict"
+        and not node.args
+    ):
         raise ValueError(f"policy_kwargs must look like dict(key=value, ...), got {text!r}")
     out = {}
     for kw in node.keywords:

@@ -26,19 +26,26 @@ def sample(trial, algo: str) -> dict:
     """The search space (rl-zoo3's, trimmed to what matters on these small tasks)."""
     if algo == "ppo":
         n_steps = trial.suggest_categorical("n_steps", [64, 128, 256, 512])
-        return {"n_steps": n_steps, "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256]),
-                "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
-                "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
-                "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
-                "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
-                "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True)}
-    return {"learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
-            "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+        return {
+            "n_steps": n_steps,
+            "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256]),
+            "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
             "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
-            "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02])}
+            "gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
+            "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
+            "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        }
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
+        "batch_size": trial.suggest_categorical("batch_size", [128, 256, 512]),
+        "gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99, 0.995]),
+        "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+    }
 
 
-def run_trial(env_id: str, algo: str, overrides: dict, timesteps: int, seed: int, episodes: int) -> float:
+def run_trial(
+    env_id: str, algo: str, overrides: dict, timesteps: int, seed: int, episodes: int
+) -> float:
     """Train with the YAML entry plus ``overrides``, return the mean evaluation return (a Ray task)."""
     import torch
 
@@ -51,13 +58,31 @@ def run_trial(env_id: str, algo: str, overrides: dict, timesteps: int, seed: int
         conf = pathlib.Path(tmp) / f"{algo}.yml"
         conf.write_text(yaml.safe_dump({env_id: {**hyperparams.load(algo, env_id), **overrides}}))
         out = pathlib.Path(tmp) / "run"
-        train(env_id, algo, timesteps, seed, out=out, progress_bar=False, conf_file=conf, checkpoint_every=10**9)
+        train(
+            env_id,
+            algo,
+            timesteps,
+            seed,
+            out=out,
+            progress_bar=False,
+            conf_file=conf,
+            checkpoint_every=10**9,
+        )
         summary = evaluate_run(out, None, episodes, baselines=(), video=False)
     return summary["results"]["trained"]["return_mean"]
 
 
-def sweep(env_id: str, algo: str, trials: int, timesteps: int, parallel: int, episodes: int = 5, seed: int = 0,
-          address: str | None = None, num_cpus: int | None = None) -> tuple[dict, list[dict]]:
+def sweep(
+    env_id: str,
+    algo: str,
+    trials: int,
+    timesteps: int,
+    parallel: int,
+    episodes: int = 5,
+    seed: int = 0,
+    address: str | None = None,
+    num_cpus: int | None = None,
+) -> tuple[dict, list[dict]]:
     import optuna
 
     from training.benchmark import start_ray
@@ -72,7 +97,9 @@ def sweep(env_id: str, algo: str, trials: int, timesteps: int, parallel: int, ep
         while done < trials:
             batch = [study.ask() for _ in range(min(parallel, trials - done))]
             params = [sample(t, algo) for t in batch]
-            values = ray.get([remote.remote(env_id, algo, p, timesteps, seed, episodes) for p in params])
+            values = ray.get(
+                [remote.remote(env_id, algo, p, timesteps, seed, episodes) for p in params]
+            )
             for trial, p, value in zip(batch, params, values):
                 study.tell(trial, value)
                 records.append({"trial": trial.number, "params": p, "return_mean": value})
@@ -85,7 +112,9 @@ def sweep(env_id: str, algo: str, trials: int, timesteps: int, parallel: int, ep
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--env", default="mech_envs/NutationDamping-v0")
     parser.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     parser.add_argument("--trials", type=int, default=16)
@@ -97,13 +126,34 @@ def main(argv=None) -> None:
     parser.add_argument("--num-cpus", type=int, default=None)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/sweep"))
     args = parser.parse_args(argv)
-    best, records = sweep(args.env, args.algo, args.trials, args.timesteps, args.parallel, args.episodes, args.seed, args.address, args.num_cpus)
+    best, records = sweep(
+        args.env,
+        args.algo,
+        args.trials,
+        args.timesteps,
+        args.parallel,
+        args.episodes,
+        args.seed,
+        args.address,
+        args.num_cpus,
+    )
     args.out.mkdir(parents=True, exist_ok=True)
     stem = f"{args.env.split('/')[-1]}_{args.algo}"
     (args.out / f"{stem}_trials.json").write_text(json.dumps(records, indent=2))
-    entry = {args.env: {**hyperparams.load(args.algo, args.env), **best["params"], "n_timesteps": float(args.timesteps)}}
-    (args.out / f"{stem}.yml").write_text(f"# best of {len(records)} trials: mean return {best['return_mean']:.3f}\n" + yaml.safe_dump(entry))
-    print(f"best trial {best['trial']}: return {best['return_mean']:.3f} -> {args.out / (stem + '.yml')}")
+    entry = {
+        args.env: {
+            **hyperparams.load(args.algo, args.env),
+            **best["params"],
+            "n_timesteps": float(args.timesteps),
+        }
+    }
+    (args.out / f"{stem}.yml").write_text(
+        f"# best of {len(records)} trials: mean return {best['return_mean']:.3f}\n"
+        + yaml.safe_dump(entry)
+    )
+    print(
+        f"best trial {best['trial']}: return {best['return_mean']:.3f} -> {args.out / (stem + '.yml')}"
+    )
 
 
 if __name__ == "__main__":

@@ -63,14 +63,18 @@ class MechEnv(gym.Env):
         self.dt = validation.positive("dt", self.dt)
         self.substeps = validation.integer_at_least("substeps", self.substeps, 1)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
+            )
         self.render_mode = render_mode
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.action_dim,), dtype=np.float32)
         self._state: np.ndarray | None = None
         self._memory: dict[str, np.ndarray] = {}
         self._start_invariants: dict[str, np.ndarray] = {}
         self._window = None
-        self._compiled: CompiledStep | None = None  # the driver of the current episode, chosen at reset
+        self._compiled: CompiledStep | None = (
+            None  # the driver of the current episode, chosen at reset
+        )
         self._trail: deque = deque()
 
     # ----- what a task supplies besides its formulas ---------------------------------------------
@@ -154,11 +158,16 @@ class MechEnv(gym.Env):
         self.__dict__.update(state)
         self._window, self._compiled = None, None
         self._memory, self._start_invariants = {}, {}
-        if self._state is not None and "_memory_rows" in state:  # an episode under way: its views again
+        if (
+            self._state is not None and "_memory_rows" in state
+        ):  # an episode under way: its views again
             self._compiled = self.episode_step()
             layout = self._compiled.layout
             self._state_rows = self._state.reshape(1, -1)
-            self._memory, self._start_invariants = layout.memory_views(self._memory_rows[0]), layout.start_views(self._start_rows[0])
+            self._memory, self._start_invariants = (
+                layout.memory_views(self._memory_rows[0]),
+                layout.start_views(self._start_rows[0]),
+            )
 
     # ----- the Gymnasium API ----------------------------------------------------------------
     @property
@@ -173,7 +182,9 @@ class MechEnv(gym.Env):
         options = options or {}
         unknown = set(options) - {"state", *self.episode_parameters}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; known: {['state', *self.episode_parameters]}")
+            raise ValueError(
+                f"unknown reset options {sorted(unknown)}; known: {['state', *self.episode_parameters]}"
+            )
         if "state" in options and all(name in self._memory for name in self.episode_parameters):
             # a replayed state keeps the episode parameters (e.g. the target) it was reached with
             parameters = {name: float(self._memory[name]) for name in self.episode_parameters}
@@ -185,7 +196,11 @@ class MechEnv(gym.Env):
         # chosen first: the episode's driver also builds its initial state (the initial_state formula)
         previous, self._compiled = self._compiled, self.episode_step()
         try:
-            state = self.system.validate_state(options["state"]) if "state" in options else self.sample_state(self.np_random)
+            state = (
+                self.system.validate_state(options["state"])
+                if "state" in options
+                else self.sample_state(self.np_random)
+            )
         except Exception:
             self._compiled = previous  # a refused reset leaves the episode as it was
             raise
@@ -199,8 +214,13 @@ class MechEnv(gym.Env):
             self._memory_rows[0, layout.memory.index(name)] = value
         self._start_rows = np.empty((1, layout.start_width))
         out = np.empty((layout.width, 1))
-        compiled.begin(self._state_rows, self._memory_rows, self._start_rows, compiled.parameters, out)
-        self._memory, self._start_invariants = layout.memory_views(self._memory_rows[0]), layout.start_views(self._start_rows[0])
+        compiled.begin(
+            self._state_rows, self._memory_rows, self._start_rows, compiled.parameters, out
+        )
+        self._memory, self._start_invariants = (
+            layout.memory_views(self._memory_rows[0]),
+            layout.start_views(self._start_rows[0]),
+        )
         self.use_episode(self._memory)
         self._trail = deque(maxlen=self.trail_length)
         self._shown()
@@ -215,22 +235,35 @@ class MechEnv(gym.Env):
         if a.shape != self.action_space.shape:
             a = self._shaped_action(a)
         out = np.empty((compiled.layout.width, 1))
-        if compiled.step(self._state_rows, self._memory_rows, self._start_rows, a.reshape(1, -1), compiled.parameters, out):
+        if compiled.step(
+            self._state_rows,
+            self._memory_rows,
+            self._start_rows,
+            a.reshape(1, -1),
+            compiled.parameters,
+            out,
+        ):
             raise ValueError(f"action must be finite, got {a}")
         observation, reward, terminated, info = compiled.layout.single(out)
-        if self.render_mode is not None and not info["numerical_error"]:  # a discarded step shows nothing new
+        if (
+            self.render_mode is not None and not info["numerical_error"]
+        ):  # a discarded step shows nothing new
             self._shown()
         return observation, reward, terminated, False, info
 
     def _shaped_action(self, a: np.ndarray) -> np.ndarray:
         """``a`` with the action space's shape (a scalar or flat array of the right size is reshaped)."""
         if a.shape != self.action_space.shape and not (a.size == self.action_dim and a.ndim <= 1):
-            raise ValueError(f"action must have shape {self.action_space.shape}, got shape {a.shape}")
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got shape {a.shape}"
+            )
         return a.reshape(self.action_space.shape)
 
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array" or "human" to gym.make')
+            gym.logger.warn(
+                'render() called without a render_mode; pass render_mode="rgb_array" or "human" to gym.make'
+            )
             return None
         if self._state is None:
             raise RuntimeError("call reset() before render()")
@@ -240,7 +273,9 @@ class MechEnv(gym.Env):
         if self._window is None:
             from mech_envs.render.canvas import Window
 
-            self._window = Window(type(self).__name__, frame.shape[1], frame.shape[0], self.metadata["render_fps"])
+            self._window = Window(
+                type(self).__name__, frame.shape[1], frame.shape[0], self.metadata["render_fps"]
+            )
         self._window.show(frame)
         return None
 
@@ -258,24 +293,41 @@ def _generate_constructor(cls) -> None:
 
     def __init__(self, *args, render_mode: str | None = None, **kwargs):
         if len(args) > len(declared):
-            raise TypeError(f"{cls.__name__}() takes at most {len(declared)} positional arguments, got {len(args)}")
+            raise TypeError(
+                f"{cls.__name__}() takes at most {len(declared)} positional arguments, got {len(args)}"
+            )
         for name, value in zip(names, args):
             if name in kwargs:
                 raise TypeError(f"{cls.__name__}() got multiple values for argument {name!r}")
             kwargs[name] = value
         unknown = sorted(set(kwargs) - set(names))
         if unknown:
-            raise TypeError(f"{cls.__name__}() got unexpected keyword arguments {unknown}; its arguments: {names + ['render_mode']}")
+            raise TypeError(
+                f"{cls.__name__}() got unexpected keyword arguments {unknown}; its arguments: {names + ['render_mode']}"
+            )
         for argument in declared:
-            setattr(self, argument.name, argument.check(argument.name, kwargs.get(argument.name, argument.default)))
+            setattr(
+                self,
+                argument.name,
+                argument.check(argument.name, kwargs.get(argument.name, argument.default)),
+            )
         self.setup(render_mode)
 
     parameters = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
-    parameters += [inspect.Parameter(a.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=a.default) for a in declared]
-    parameters.append(inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="str | None"))
+    parameters += [
+        inspect.Parameter(a.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=a.default)
+        for a in declared
+    ]
+    parameters.append(
+        inspect.Parameter(
+            "render_mode", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="str | None"
+        )
+    )
     __init__.__signature__ = inspect.Signature(parameters)
     __init__.__qualname__ = f"{cls.__qualname__}.__init__"
     __init__.__doc__ = f"The arguments of {cls.__name__} (the Arguments table of its docstring)."
     cls.__init__ = __init__
     if cls.__doc__ and "{arguments}" in cls.__doc__:
-        cls.__doc__ = cls.__doc__.replace("{arguments}", task_layer.arguments_table(declared).replace("\n", "\n    "))
+        cls.__doc__ = cls.__doc__.replace(
+            "{arguments}", task_layer.arguments_table(declared).replace("\n", "\n    ")
+        )

@@ -34,6 +34,8 @@ import operator
 import numpy as np
 
 _KINDS = {float: float, bool: bool, int: int}
+#: the output rows every driver writes first, then the reward terms from FIRST_TERM on
+REWARD, TERMINATED, NUMERICAL_ERROR, FIRST_TERM = range(4)
 
 
 class Layout:
@@ -45,11 +47,13 @@ class Layout:
         self.start = tuple((name, int(width)) for name, width in start)
         self.terms = tuple(terms)
         self.info = tuple((name, int(width), kind) for name, width, kind in info)
-        row = 3 + len(self.terms)
+        row = FIRST_TERM + len(self.terms)
         self._info_rows = []
         for name, width, kind in self.info:
             if kind not in _KINDS:
-                raise ValueError(f"info entry {name!r}: type must be float, bool or int, got {kind!r}")
+                raise ValueError(
+                    f"info entry {name!r}: type must be float, bool or int, got {kind!r}"
+                )
             self._info_rows.append((name, row, width, kind))
             row += width
         self.observation_rows = slice(row, row + int(observation_dim))
@@ -59,11 +63,23 @@ class Layout:
         info_names = tuple(name for name, _, _, _ in self._info_rows)
         info_rows = tuple(r for _, r, _, _ in self._info_rows)
         # (…, 0): a trailing index keeps itemgetter's result a tuple (zip stops at the keys)
-        self._with_terms = (("numerical_error", *term_keys, *info_names), operator.itemgetter(2, *range(3, 3 + len(term_keys)), *info_rows, 0))
-        self._without_terms = (("numerical_error", *info_names), operator.itemgetter(2, *info_rows, 0))
-        self._bool_names = ("numerical_error",) + tuple(name for name, _, width, kind in self._info_rows if kind is bool)
+        self._with_terms = (
+            ("numerical_error", *term_keys, *info_names),
+            operator.itemgetter(
+                NUMERICAL_ERROR, *range(FIRST_TERM, FIRST_TERM + len(term_keys)), *info_rows, 0
+            ),
+        )
+        self._without_terms = (
+            ("numerical_error", *info_names),
+            operator.itemgetter(NUMERICAL_ERROR, *info_rows, 0),
+        )
+        self._bool_names = ("numerical_error",) + tuple(
+            name for name, _, width, kind in self._info_rows if kind is bool
+        )
         self._int_names = tuple(name for name, _, width, kind in self._info_rows if kind is int)
-        self._vectors = tuple((name, r, width) for name, r, width, _ in self._info_rows if width > 1)
+        self._vectors = tuple(
+            (name, r, width) for name, r, width, _ in self._info_rows if width > 1
+        )
         self._start_columns, column = [], 0
         for name, width in self.start:
             self._start_columns.append((name, column, width))
@@ -77,7 +93,10 @@ class Layout:
 
     def start_views(self, packed: np.ndarray) -> dict[str, np.ndarray]:
         """Views of the packed invariants (..., s) by name: (...,) or (..., width)."""
-        return {name: packed[..., c] if width == 1 else packed[..., c:c + width] for name, c, width in self._start_columns}
+        return {
+            name: packed[..., c] if width == 1 else packed[..., c : c + width]
+            for name, c, width in self._start_columns
+        }
 
     # ----- reading a kernel's output ----------------------------------------------------------
     def single(self, out: np.ndarray, reset: bool = False):
@@ -85,25 +104,32 @@ class Layout:
         with ``reset``, MechEnv.reset: no reward terms) returns them."""
         flat = out.reshape(-1)
         values = flat.tolist()
-        bad = values[2] != 0.0
-        keys, pick = self._without_terms if (bad or reset) else self._with_terms  # a failed step has no reward terms
+        bad = values[NUMERICAL_ERROR] != 0.0
+        keys, pick = (
+            self._without_terms if (bad or reset) else self._with_terms
+        )  # a failed step has no reward terms
         info = dict(zip(keys, pick(values)))
         for name in self._bool_names:
             info[name] = info[name] != 0.0
         for name in self._int_names:
             info[name] = int(info[name])
         for name, row, width in self._vectors:
-            info[name] = flat[row:row + width]  # a view of this step's own output array
-        return flat[self.observation_rows].astype(np.float32), values[0], values[1] != 0.0, info
+            info[name] = flat[row : row + width]  # a view of this step's own output array
+        return (
+            flat[self.observation_rows].astype(np.float32),
+            values[REWARD],
+            values[TERMINATED] != 0.0,
+            info,
+        )
 
     def batched(self, out: np.ndarray):
         """``(reward, terminated, numerical_error, terms, info, observations)`` of an output (j, B),
         batch axis first; ``info`` without ``numerical_error`` and the reward terms."""
-        terms = {name: out[3 + i] for i, name in enumerate(self.terms)}
+        terms = {name: out[FIRST_TERM + i] for i, name in enumerate(self.terms)}
         info = {}
         for name, row, width, kind in self._info_rows:
             if width > 1:
-                info[name] = np.ascontiguousarray(out[row:row + width].T)
+                info[name] = np.ascontiguousarray(out[row : row + width].T)
             elif kind is bool:
                 info[name] = out[row] != 0.0
             elif kind is int:
@@ -111,12 +137,25 @@ class Layout:
             else:
                 info[name] = out[row]
         observations = np.ascontiguousarray(out[self.observation_rows].T, dtype=np.float32)
-        return out[0], out[1] != 0.0, out[2] != 0.0, terms, info, observations
+        return (
+            out[REWARD],
+            out[TERMINATED] != 0.0,
+            out[NUMERICAL_ERROR] != 0.0,
+            terms,
+            info,
+            observations,
+        )
 
 
 class CompiledStep:
     """A driver: its kernels (module docstring) and the task's parameter record."""
 
     def __init__(self, step, begin, parameters, layout: Layout, build=None, report=None):
-        self.step, self.begin, self.layout, self.build, self.report = step, begin, layout, build, report
+        self.step, self.begin, self.layout, self.build, self.report = (
+            step,
+            begin,
+            layout,
+            build,
+            report,
+        )
         self.parameters = np.ascontiguousarray(parameters, dtype=np.float64)

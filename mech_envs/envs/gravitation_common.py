@@ -18,8 +18,18 @@ from mech_envs.envs.task import fields, pack_record
 from mech_envs.formula import all_finite, formula, get3, norm3, put3, where
 from mech_envs.systems import gravitation_fast as kernels
 from mech_envs.systems.gravitation import NBody, collinear_lagrange_points, nbody_state_labels
-from mech_envs.systems.gravitation_formulas import (conic_elements, jacobi_integral, kinetic_energy, momenta, position,
-                                                    potential_energy, primaries_frame, synodic_coordinates, too_coarse, velocity)
+from mech_envs.systems.gravitation_formulas import (
+    conic_elements,
+    jacobi_integral,
+    kinetic_energy,
+    momenta,
+    position,
+    potential_energy,
+    primaries_frame,
+    synodic_coordinates,
+    too_coarse,
+    velocity,
+)
 
 TAU = 2.0 * np.pi
 #: the action of every gravitation task: a thrust direction and size (in the task's frame)
@@ -70,13 +80,29 @@ def spent(delta_v, a, max_thrust, dt):
 X = fields(*nbody_state_labels(3), name="State")
 U = fields(*NBody.control_labels, name="Control")
 #: the first entries of both Earth-Moon tasks' parameter records (the shared formulas read them)
-EARTH_MOON_RECORD = ("dt", "substeps", "max_thrust", "earth_mass", "moon_mass", "craft_mass", "gravitational_constant",
-                     "gm_earth", "gm_moon", "gm_craft", "earth_radius", "moon_radius", "mean_motion", "l1_x")
+EARTH_MOON_RECORD = (
+    "dt",
+    "substeps",
+    "max_thrust",
+    "earth_mass",
+    "moon_mass",
+    "craft_mass",
+    "gravitational_constant",
+    "gm_earth",
+    "gm_moon",
+    "gm_craft",
+    "earth_radius",
+    "moon_radius",
+    "mean_motion",
+    "l1_x",
+)
 P = fields(*EARTH_MOON_RECORD, name="Record")
-V = fields("energy", ("linear_momentum", 3), ("angular_momentum", 3), "jacobi_constant", name="Invariants")
+V = fields(
+    "energy", ("linear_momentum", 3), ("angular_momentum", 3), "jacobi_constant", name="Invariants"
+)
 #: the invariants of other masses than the restricted problem's (``NBody.invariants``: no Jacobi constant)
 V_ANY_MASSES = fields("energy", ("linear_momentum", 3), ("angular_momentum", 3), name="Invariants")
-assert V_ANY_MASSES == V[:len(V_ANY_MASSES)]  # a prefix: nbody_invariants writes either
+assert V_ANY_MASSES == V[: len(V_ANY_MASSES)]  # a prefix: nbody_invariants writes either
 DEFAULT_MASSES = (1 - 0.01215, 0.01215, 0.0)
 CRAFT, EARTH, MOON = 2, 0, 1  # the bodies
 
@@ -85,7 +111,9 @@ def check_masses(name, value):
     """Three masses ``(m1, m2, m3)`` with ``m1 >= m2 > 0`` and ``m3 >= 0``, as a tuple of floats."""
     system = NBody(value)
     if system.n_bodies != 3 or not (system.masses[0] >= system.masses[1] > 0):
-        raise ValueError(f"{name} must be (m1, m2, m3) with m1 >= m2 > 0 and m3 >= 0, got {value!r}")
+        raise ValueError(
+            f"{name} must be (m1, m2, m3) with m1 >= m2 > 0 and m3 >= 0, got {value!r}"
+        )
     return tuple(float(m) for m in system.masses)
 
 
@@ -120,8 +148,14 @@ def _body(x, body, ok, stand_in):
     is not finite: numpy would warn of it)."""
     px, py, pz = position(x, body)
     vx, vy, vz = velocity(x, body, 3)
-    return (where(ok, px, stand_in), where(ok, py, stand_in), where(ok, pz, stand_in), where(ok, vx, stand_in),
-            where(ok, vy, stand_in), where(ok, vz, stand_in))
+    return (
+        where(ok, px, stand_in),
+        where(ok, py, stand_in),
+        where(ok, pz, stand_in),
+        where(ok, vx, stand_in),
+        where(ok, vy, stand_in),
+        where(ok, vz, stand_in),
+    )
 
 
 @formula
@@ -131,8 +165,12 @@ def closest_approaches(x, p, ok):
     cx, cy, cz, cvx, cvy, cvz = _body(x, CRAFT, ok, 2.0)
     ex, ey, ez, evx, evy, evz = _body(x, EARTH, ok, 0.0)
     mx, my, mz, mvx, mvy, mvz = _body(x, MOON, ok, 1.0)
-    earth = conic_elements(cx - ex, cy - ey, cz - ez, cvx - evx, cvy - evy, cvz - evz, p[P.gm_earth], p[P.dt]).closest
-    moon = conic_elements(cx - mx, cy - my, cz - mz, cvx - mvx, cvy - mvy, cvz - mvz, p[P.gm_moon], p[P.dt]).closest
+    earth = conic_elements(
+        cx - ex, cy - ey, cz - ez, cvx - evx, cvy - evy, cvz - evz, p[P.gm_earth], p[P.dt]
+    ).closest
+    moon = conic_elements(
+        cx - mx, cy - my, cz - mz, cvx - mvx, cvy - mvy, cvz - mvz, p[P.gm_moon], p[P.dt]
+    ).closest
     return earth, moon
 
 
@@ -167,7 +205,9 @@ class EarthMoonTask(ThrustTask):
         self.gm_earth, self.gm_moon, self.gm_craft = (float(gm) for gm in system.gm)
         self.earth_radius, self.moon_radius = self.primary_radii
         self.mu = system.mass_ratio
-        self.mean_motion = float(np.sqrt(system.gravitational_constant * (system.masses[0] + system.masses[1])))
+        self.mean_motion = float(
+            np.sqrt(system.gravitational_constant * (system.masses[0] + system.masses[1]))
+        )
         self.l1 = np.array([collinear_lagrange_points(self.mu)[0], 0.0, 0.0])
         self.l1_x = float(self.l1[0])
         self.moon = np.array([1.0 - self.mu, 0.0, 0.0])  # in the co-rotating frame
@@ -176,7 +216,9 @@ class EarthMoonTask(ThrustTask):
         """State(s) with the primaries on their circular orbit at ``phase`` (..., batched) and the craft at the origin."""
         r, v = self.system.circular_primaries(1.0, phase)
         craft = np.zeros(r.shape[:-2] + (1, 3))
-        return self.system.pack(np.concatenate([r, craft], axis=-2), np.concatenate([v, craft], axis=-2))
+        return self.system.pack(
+            np.concatenate([r, craft], axis=-2), np.concatenate([v, craft], axis=-2)
+        )
 
     def closest_approaches(self, state: np.ndarray):
         """The craft's closest expected approach to the Earth and to the Moon before the next step."""
@@ -195,13 +237,20 @@ class EarthMoonTask(ThrustTask):
     def control(x, a, p, u):
         bx, by, bz, _ = capped_thrust(a)
         f, thrust = frame(x, p), p[P.max_thrust]
-        put3(u, U.thrust_x, thrust * ((f.xx * bx + f.yx * by) + f.zx * bz), thrust * ((f.xy * bx + f.yy * by) + f.zy * bz),
-             thrust * ((f.xz * bx + f.yz * by) + f.zz * bz))
+        put3(
+            u,
+            U.thrust_x,
+            thrust * ((f.xx * bx + f.yx * by) + f.zx * bz),
+            thrust * ((f.xy * bx + f.yy * by) + f.zy * bz),
+            thrust * ((f.xz * bx + f.yz * by) + f.zz * bz),
+        )
 
     @staticmethod
     @formula
     def advance(x, u, p):
-        kernels.three_body_columns(x, u, p[P.gm_earth], p[P.gm_moon], p[P.gm_craft], p[P.dt], int(p[P.substeps]))
+        kernels.three_body_columns(
+            x, u, p[P.gm_earth], p[P.gm_moon], p[P.gm_craft], p[P.dt], int(p[P.substeps])
+        )
 
     @staticmethod
     @formula
@@ -211,8 +260,10 @@ class EarthMoonTask(ThrustTask):
         ok = all_finite(x)
         earth, moon = closest_approaches(x, p, ok)
         h = p[P.dt] / p[P.substeps]
-        coarse = np.logical_or(too_coarse(np.maximum(earth, p[P.earth_radius]), p[P.gm_earth], h, 1.0),
-                               too_coarse(np.maximum(moon, p[P.moon_radius]), p[P.gm_moon], h, 1.0))
+        coarse = np.logical_or(
+            too_coarse(np.maximum(earth, p[P.earth_radius]), p[P.gm_earth], h, 1.0),
+            too_coarse(np.maximum(moon, p[P.moon_radius]), p[P.gm_moon], h, 1.0),
+        )
         return np.logical_or(np.logical_not(ok), coarse)
 
     @staticmethod
@@ -226,7 +277,9 @@ class EarthMoonTask(ThrustTask):
 def nbody_invariants(x, p, v):
     """Energy, linear and angular momentum of the three bodies (``NBody.invariants``)."""
     masses = (p[P.earth_mass], p[P.moon_mass], p[P.craft_mass])
-    v[V.energy] = kinetic_energy(x, masses) + potential_energy(x, masses, p[P.gravitational_constant])
+    v[V.energy] = kinetic_energy(x, masses) + potential_energy(
+        x, masses, p[P.gravitational_constant]
+    )
     px, py, pz, lx, ly, lz = momenta(x, masses)
     put3(v, V.linear_momentum, px, py, pz)
     put3(v, V.angular_momentum, lx, ly, lz)
@@ -236,8 +289,16 @@ def with_any_masses(task: type) -> type:
     """``task`` with its variant for masses other than the restricted problem's (``EarthMoonTask.any_masses``):
     a subclass whose invariants have no Jacobi constant, as ``NBody.invariants`` (the layout is the
     class's, so a different set of info keys is a different class)."""
-    variant = type(task.__name__, (task,), {
-        "__doc__": task.__doc__, "__module__": task.__module__, "__qualname__": f"{task.__qualname__}.any_masses",
-        "layout": dataclasses.replace(task.layout, invariants=V_ANY_MASSES), "invariants": staticmethod(nbody_invariants)})
+    variant = type(
+        task.__name__,
+        (task,),
+        {
+            "__doc__": task.__doc__,
+            "__module__": task.__module__,
+            "__qualname__": f"{task.__qualname__}.any_masses",
+            "layout": dataclasses.replace(task.layout, invariants=V_ANY_MASSES),
+            "invariants": staticmethod(nbody_invariants),
+        },
+    )
     task.any_masses = variant
     return task

@@ -13,19 +13,48 @@ import numpy as np
 
 from mech_envs import validation
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.rigid_body_common import X, euler_components, optional, step_too_coarse, vector_of
+from mech_envs.envs.rigid_body_common import (
+    X,
+    euler_components,
+    optional,
+    step_too_coarse,
+    vector_of,
+)
 from mech_envs.envs.task import Argument, TaskLayout, fields
 from mech_envs.formula import formula, where
 from mech_envs.render.rigid_body import draw_top
 from mech_envs.systems import rigid_body_fast as body
-from mech_envs.systems.rigid_body import RigidBody, energy, rotate, symmetry_axis, vertical_angular_momentum
+from mech_envs.systems.rigid_body import (
+    RigidBody,
+    energy,
+    rotate,
+    symmetry_axis,
+    vertical_angular_momentum,
+)
 
 A = fields("tilt", "push", name="Action")  # along ê_θ and ê_φ
 U = fields("tau_x", "tau_y", "tau_z", name="Control")
-P = fields("dt", "substeps", "i1", "i2", "i3", "transverse_inertia", "mgR", "max_torque", "target_inclination", "theta_scale",
-           "rate_scale", "spin_rate", "fall_inclination", "action_cost", name="Record")
+P = fields(
+    "dt",
+    "substeps",
+    "i1",
+    "i2",
+    "i3",
+    "transverse_inertia",
+    "mgR",
+    "max_torque",
+    "target_inclination",
+    "theta_scale",
+    "rate_scale",
+    "spin_rate",
+    "fall_inclination",
+    "action_cost",
+    name="Record",
+)
 # the memory keeps the latest state's reading (θ and the observation's first three), so that the reward,
-# the terminal test, the info and the observation read it rather than computing it again
+# the terminal test, the info and the observation read it rather than computing it again (measured at
+# B = 4096: 1.9 ms a step computing it four times, 1.5 ms once); it is computed with the record of its
+# step, so a parameter changed mid-episode (set_attr) shows from the next step on
 M = fields("inclination", "inclination_error", "nodding", "precession_error", name="Memory")
 V = fields("energy", "angular_momentum_z", "spin", name="Invariants")
 T = fields("precession", "action", name="Terms")
@@ -37,6 +66,8 @@ FALL_INCLINATION = float(np.radians(80.0))  # the disc reaches the table
 SUCCESS_INCLINATION = float(np.radians(2.0))  # |θ - θ*| counted as on target
 
 
+# the top's geometry: inlined into the formulas that use it (measured at B = 4096: 1.68 ms a step
+# called, 1.55 ms inlined; the old hand-written kernel took 1.43 ms)
 @formula(inline=True)
 def nodal_frame_of(qw, qx, qy, qz):
     """Inclination θ of the symmetry axis e3 and the unit vectors perpendicular to it (inertial frame):
@@ -70,25 +101,35 @@ def reading(x, p):
     theta, t1, t2, t3, f1, f2 = nodal_frame_of(x[X.qw], x[X.qx], x[X.qy], x[X.qz])
     # ė3 = ω x e3 = R (w x ê3) = R (w2, -w1, 0): the axis' velocity from the body rates, one rotation
     r1, r2, r3 = rotate(x[X.qw], x[X.qx], x[X.qy], x[X.qz], x[X.w2], -x[X.w1], 0.0)
-    phi_star = slow_precession_rate(x[X.w3], p[P.target_inclination], p[P.transverse_inertia], p[P.i3], p[P.mgR])
+    phi_star = slow_precession_rate(
+        x[X.w3], p[P.target_inclination], p[P.transverse_inertia], p[P.i3], p[P.mgR]
+    )
     inclination_error = (theta - p[P.target_inclination]) / p[P.theta_scale]
     nodding = ((r1 * t1 + r2 * t2) + r3 * t3) / p[P.rate_scale]
-    precession_error = (((r1 * f1 + r2 * f2) + r3 * 0.0) - phi_star * np.sin(theta)) / p[P.rate_scale]
+    precession_error = (((r1 * f1 + r2 * f2) + r3 * 0.0) - phi_star * np.sin(theta)) / p[
+        P.rate_scale
+    ]
     return theta, inclination_error, nodding, precession_error
 
 
 @formula(inline=True)
 def top_invariants(x, p):
     """The energy and ``L_z`` of a state record, which every top conserves without a torque."""
-    return (energy(x[X.qx], x[X.qy], x[X.w1], x[X.w2], x[X.w3], p[P.i1], p[P.i2], p[P.i3], p[P.mgR]),
-            vertical_angular_momentum(x[X.qw], x[X.qx], x[X.qy], x[X.qz], x[X.w1], x[X.w2], x[X.w3], p[P.i1], p[P.i2], p[P.i3]))
+    return (
+        energy(x[X.qx], x[X.qy], x[X.w1], x[X.w2], x[X.w3], p[P.i1], p[P.i2], p[P.i3], p[P.mgR]),
+        vertical_angular_momentum(
+            x[X.qw], x[X.qx], x[X.qy], x[X.qz], x[X.w1], x[X.w2], x[X.w3], p[P.i1], p[P.i2], p[P.i3]
+        ),
+    )
 
 
 def inclination_range(name: str, value) -> tuple[float, float]:
     """A check: a range ``(low, high)`` of inclinations with ``0 < low <= high < 80°``."""
     low, high = validation.finite_vector(name, value, 2)
     if not 0.0 < low <= high < FALL_INCLINATION:
-        raise ValueError(f"{name} must be a range (low, high) with 0 < low <= high < 80° (in rad), got {value!r}")
+        raise ValueError(
+            f"{name} must be a range (low, high) with 0 < low <= high < 80° (in rad), got {value!r}"
+        )
     return float(low), float(high)
 
 
@@ -160,28 +201,68 @@ class HeavyTopEnv(MechEnv):
     fall_inclination = FALL_INCLINATION
 
     arguments = (
-        Argument("inertia", (5.5625e-5, 5.5625e-5, 3.125e-5), "moments about the tip, kg·m²", vector_of(3)),
+        Argument(
+            "inertia",
+            (5.5625e-5, 5.5625e-5, 3.125e-5),
+            "moments about the tip, kg·m²",
+            vector_of(3),
+        ),
         Argument("mass", 0.1, "kg", validation.greater_than_zero),
         Argument("com_distance", 0.02, "tip to centre of mass R, m", validation.greater_than_zero),
         Argument("gravity", 9.81, "m/s²", validation.greater_than_zero),
         Argument("spin_rate", 200.0, "initial spin w3, rad/s", validation.greater_than_zero),
-        Argument("initial_inclination", (float(np.radians(15.0)), float(np.radians(45.0))), "range of the release inclination, rad",
-                 inclination_range, "(15°, 45°)"),
-        Argument("target_inclination", float(np.radians(30.0)), "θ*, rad", validation.within(1e-3, np.radians(75.0)), "30° (0.5236)"),
-        Argument("max_torque", None, "N·m at ``|action| = 1``", optional(validation.at_least_zero), "0.2 M g R"),
+        Argument(
+            "initial_inclination",
+            (float(np.radians(15.0)), float(np.radians(45.0))),
+            "range of the release inclination, rad",
+            inclination_range,
+            "(15°, 45°)",
+        ),
+        Argument(
+            "target_inclination",
+            float(np.radians(30.0)),
+            "θ*, rad",
+            validation.within(1e-3, np.radians(75.0)),
+            "30° (0.5236)",
+        ),
+        Argument(
+            "max_torque",
+            None,
+            "N·m at ``|action| = 1``",
+            optional(validation.at_least_zero),
+            "0.2 M g R",
+        ),
         Argument("action_cost", 0.01, "weight of ``|action|²``", validation.at_least_zero),
         Argument("dt", 0.005, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D, booleans=("is_success",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("is_success",),
+    )
 
     def setup(self, render_mode):
-        system = RigidBody(self.inertia, mass=self.mass, com_distance=self.com_distance, gravity=self.gravity, torque_frame="inertial")
+        system = RigidBody(
+            self.inertia,
+            mass=self.mass,
+            com_distance=self.com_distance,
+            gravity=self.gravity,
+            torque_frame="inertial",
+        )
         if not system.symmetric and type(self) is HeavyTopEnv:
             self.__class__ = AsymmetricHeavyTopEnv  # another record of invariants: its own layout
         self.start_env(system, render_mode)
         self.i1, self.i2, self.i3 = (float(i) for i in system.inertia)
-        self.transverse_inertia = 0.5 * (system.inertia[0] + system.inertia[1])  # I1 of the precession (an asymmetric top's mean)
+        self.transverse_inertia = 0.5 * (
+            system.inertia[0] + system.inertia[1]
+        )  # I1 of the precession (an asymmetric top's mean)
         self.mgR = system.mgR
         if self.max_torque is None:
             self.max_torque = 0.2 * system.mgR
@@ -194,7 +275,11 @@ class HeavyTopEnv(MechEnv):
 
     def draw(self, rng):
         # the inclination, azimuth and spin phase
-        return rng.uniform(*self.initial_inclination), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)
+        return (
+            rng.uniform(*self.initial_inclination),
+            rng.uniform(0, 2 * np.pi),
+            rng.uniform(0, 2 * np.pi),
+        )
 
     # ----- the top's geometry on numpy arrays (the formulas above) ------------------------------
     def nodal_frame(self, state: np.ndarray):
@@ -209,7 +294,9 @@ class HeavyTopEnv(MechEnv):
 
     def steady_precession_rate(self, w3, theta) -> np.ndarray:
         """Slow root Φ of ``I1 Φ² cos θ - I3 w3 Φ + M g R = 0`` (I1 → (I1 + I2) / 2 for an asymmetric body)."""
-        return slow_precession_rate(np.asarray(w3, dtype=np.float64), theta, self.transverse_inertia, self.i3, self.mgR)
+        return slow_precession_rate(
+            np.asarray(w3, dtype=np.float64), theta, self.transverse_inertia, self.i3, self.mgR
+        )
 
     # ----- the formulas -------------------------------------------------------------------------
     @staticmethod
@@ -233,7 +320,9 @@ class HeavyTopEnv(MechEnv):
     @staticmethod
     @formula
     def advance(x, u, p):
-        body._inertial_torque_gravity(x, u, p[P.i1], p[P.i2], p[P.i3], p[P.mgR], p[P.dt], int(p[P.substeps]))
+        body._inertial_torque_gravity(
+            x, u, p[P.i1], p[P.i2], p[P.i3], p[P.mgR], p[P.dt], int(p[P.substeps])
+        )
 
     @staticmethod
     @formula
@@ -243,12 +332,16 @@ class HeavyTopEnv(MechEnv):
     @staticmethod
     @formula
     def begin(x, m, p):
-        m[M.inclination], m[M.inclination_error], m[M.nodding], m[M.precession_error] = reading(x, p)
+        m[M.inclination], m[M.inclination_error], m[M.nodding], m[M.precession_error] = reading(
+            x, p
+        )
 
     @staticmethod
     @formula
     def remember(x0, x, a, m, p):
-        m[M.inclination], m[M.inclination_error], m[M.nodding], m[M.precession_error] = reading(x, p)
+        m[M.inclination], m[M.inclination_error], m[M.nodding], m[M.precession_error] = reading(
+            x, p
+        )
 
     @staticmethod
     @formula
@@ -273,22 +366,35 @@ class HeavyTopEnv(MechEnv):
     def info(x, m, terminated, p, i):
         # the energy, L_z and w3 are in info as the invariants
         theta = m[M.inclination]
-        on_target = np.logical_and(np.abs(theta - p[P.target_inclination]) < SUCCESS_INCLINATION,
-                                   np.hypot(m[M.nodding], m[M.precession_error]) < 0.15)
+        on_target = np.logical_and(
+            np.abs(theta - p[P.target_inclination]) < SUCCESS_INCLINATION,
+            np.hypot(m[M.nodding], m[M.precession_error]) < 0.15,
+        )
         i[I.inclination] = theta
         i[I.is_success] = np.logical_and(on_target, np.logical_not(terminated))
 
     @staticmethod
     @formula
     def observe(x, m, p, o):
-        o[O.inclination_error], o[O.nodding], o[O.precession_error] = m[M.inclination_error], m[M.nodding], m[M.precession_error]
+        o[O.inclination_error], o[O.nodding], o[O.precession_error] = (
+            m[M.inclination_error],
+            m[M.nodding],
+            m[M.precession_error],
+        )
         o[O.spin_error] = x[X.w3] / p[P.spin_rate] - 1.0
 
     def render_frame(self, state):
-        return draw_top(state, self.system.com_distance, radius=0.025, angular_momentum=self.system.angular_momentum(state))
+        return draw_top(
+            state,
+            self.system.com_distance,
+            radius=0.025,
+            angular_momentum=self.system.angular_momentum(state),
+        )
 
 
-W = fields("energy", "angular_momentum_z", name="Invariants")  # an asymmetric top's: its spin is not conserved
+W = fields(
+    "energy", "angular_momentum_z", name="Invariants"
+)  # an asymmetric top's: its spin is not conserved
 
 
 class AsymmetricHeavyTopEnv(HeavyTopEnv):

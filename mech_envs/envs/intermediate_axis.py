@@ -10,7 +10,16 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import validation
-from mech_envs.envs.rigid_body_common import FREE_BODY_RECORD, FreeBodyTask, O, V, X, angle_from_axis, unit_quaternion, vector_of
+from mech_envs.envs.rigid_body_common import (
+    FREE_BODY_RECORD,
+    FreeBodyTask,
+    O,
+    V,
+    X,
+    angle_from_axis,
+    unit_quaternion,
+    vector_of,
+)
 from mech_envs.envs.task import Argument, TaskLayout, fields
 from mech_envs.formula import formula, norm3
 from mech_envs.systems import rigid_body_fast as body
@@ -18,13 +27,23 @@ from mech_envs.systems.rigid_body import RigidBody
 
 A = fields("tau1", "tau2", "tau3", name="Action")
 U = fields("tau1", "tau2", "tau3", name="Control")
-P = fields(*FREE_BODY_RECORD, "max_torque", "max_angle", "min_spin", "success_angle", "action_cost", name="Record")
+P = fields(
+    *FREE_BODY_RECORD,
+    "max_torque",
+    "max_angle",
+    "min_spin",
+    "success_angle",
+    "action_cost",
+    name="Record",
+)
 # the memory keeps the spin angle of the latest state too, so that the reward, the terminal test and
 # the info read it rather than computing it again
 M = fields("worst_angle", "spin_angle", name="Memory")
 T = fields("alignment", "action", name="Terms")
 I = fields("spin_angle", "is_success", name="Info")  # noqa: E741
-D = fields("wobble1", "wobble2", "wobble3", "gauss_w", "gauss_x", "gauss_y", "gauss_z", name="Draws")
+D = fields(
+    "wobble1", "wobble2", "wobble3", "gauss_w", "gauss_x", "gauss_y", "gauss_z", name="Draws"
+)
 
 
 @formula
@@ -100,27 +119,73 @@ class IntermediateAxisEnv(FreeBodyTask):
     """
 
     arguments = (
-        Argument("inertia", (0.5, 1 / 3, 0.25), "principal moments, kg·m², ``I2`` must be the intermediate one", vector_of(3),
-                 "(0.5, 1/3, 0.25)"),
-        Argument("spin_rate", 1.0, "nominal spin Ω about axis 2, rad/s", validation.greater_than_zero),
-        Argument("perturbation", 0.02, "initial rate perturbation, fraction of spin_rate", validation.within(0.0, 0.5)),
-        Argument("max_torque", 0.005, "torque per axis at ``|action| = 1``, N·m", validation.at_least_zero),
-        Argument("max_angle", float(np.radians(20.0)), "θ (rad) at which the episode terminates", validation.within(1e-6, np.pi),
-                 "20° (0.3491)"),
-        Argument("success_angle", float(np.radians(5.0)), "θ (rad) that must never be exceeded for ``is_success``",
-                 validation.within(0.0, np.pi), "5° (0.0873)"),
-        Argument("action_cost", 0.01, "weight of ``|action|²`` in the reward", validation.at_least_zero),
-        Argument("min_spin", 0.5, "``|w| / spin_rate`` below which the episode terminates", validation.within(0.0, 1.0)),
+        Argument(
+            "inertia",
+            (0.5, 1 / 3, 0.25),
+            "principal moments, kg·m², ``I2`` must be the intermediate one",
+            vector_of(3),
+            "(0.5, 1/3, 0.25)",
+        ),
+        Argument(
+            "spin_rate", 1.0, "nominal spin Ω about axis 2, rad/s", validation.greater_than_zero
+        ),
+        Argument(
+            "perturbation",
+            0.02,
+            "initial rate perturbation, fraction of spin_rate",
+            validation.within(0.0, 0.5),
+        ),
+        Argument(
+            "max_torque",
+            0.005,
+            "torque per axis at ``|action| = 1``, N·m",
+            validation.at_least_zero,
+        ),
+        Argument(
+            "max_angle",
+            float(np.radians(20.0)),
+            "θ (rad) at which the episode terminates",
+            validation.within(1e-6, np.pi),
+            "20° (0.3491)",
+        ),
+        Argument(
+            "success_angle",
+            float(np.radians(5.0)),
+            "θ (rad) that must never be exceeded for ``is_success``",
+            validation.within(0.0, np.pi),
+            "5° (0.0873)",
+        ),
+        Argument(
+            "action_cost", 0.01, "weight of ``|action|²`` in the reward", validation.at_least_zero
+        ),
+        Argument(
+            "min_spin",
+            0.5,
+            "``|w| / spin_rate`` below which the episode terminates",
+            validation.within(0.0, 1.0),
+        ),
         Argument("dt", 0.1, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D, booleans=("is_success",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("is_success",),
+    )
 
     def setup(self, render_mode):
         system = RigidBody(self.inertia)
         i1, i2, i3 = system.inertia
         if not (i1 > i2 > i3 or i1 < i2 < i3):
-            raise ValueError(f"inertia {tuple(system.inertia)}: I2 must be the intermediate moment for this task")
+            raise ValueError(
+                f"inertia {tuple(system.inertia)}: I2 must be the intermediate moment for this task"
+            )
         self.start_free_body(system, render_mode)
 
     def draw(self, rng):
@@ -132,7 +197,9 @@ class IntermediateAxisEnv(FreeBodyTask):
     @staticmethod
     @formula
     def initial_state(d, p, x):
-        x[X.qw], x[X.qx], x[X.qy], x[X.qz] = unit_quaternion(d[D.gauss_w], d[D.gauss_x], d[D.gauss_y], d[D.gauss_z])
+        x[X.qw], x[X.qx], x[X.qy], x[X.qz] = unit_quaternion(
+            d[D.gauss_w], d[D.gauss_x], d[D.gauss_y], d[D.gauss_z]
+        )
         x[X.w1] = p[P.spin_rate] * d[D.wobble1]
         x[X.w2] = p[P.spin_rate] * (1.0 + d[D.wobble2])
         x[X.w3] = p[P.spin_rate] * d[D.wobble3]
@@ -167,7 +234,9 @@ class IntermediateAxisEnv(FreeBodyTask):
     @formula
     def reward(x0, x, a, m, p, terms):
         terms[T.alignment] = 1.0 - m[M.spin_angle] / p[P.max_angle]
-        terms[T.action] = -p[P.action_cost] * ((a[A.tau1] * a[A.tau1] + a[A.tau2] * a[A.tau2]) + a[A.tau3] * a[A.tau3])
+        terms[T.action] = -p[P.action_cost] * (
+            (a[A.tau1] * a[A.tau1] + a[A.tau2] * a[A.tau2]) + a[A.tau3] * a[A.tau3]
+        )
 
     @staticmethod
     @formula
@@ -179,4 +248,6 @@ class IntermediateAxisEnv(FreeBodyTask):
     @formula
     def info(x, m, terminated, p, i):
         i[I.spin_angle] = m[M.spin_angle]
-        i[I.is_success] = np.logical_and(m[M.worst_angle] <= p[P.success_angle], np.logical_not(terminated))
+        i[I.is_success] = np.logical_and(
+            m[M.worst_angle] <= p[P.success_angle], np.logical_not(terminated)
+        )

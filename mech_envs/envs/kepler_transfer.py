@@ -17,22 +17,69 @@ from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, state
 from mech_envs.formula import all_finite, formula, put3, where
 from mech_envs.render.gravitation import draw_heliocentric, ellipse_points
 from mech_envs.systems import gravitation_fast as kernels
-from mech_envs.systems.gravitation import GAMMA_SUN_AU_YR, PLANETS, TwoBody, elements_from_state, hohmann_delta_v
+from mech_envs.systems.gravitation import (
+    GAMMA_SUN_AU_YR,
+    PLANETS,
+    TwoBody,
+    elements_from_state,
+    hohmann_delta_v,
+)
 from mech_envs.systems.gravitation_formulas import conic_elements, elliptic_state, too_coarse
 
 X = state_fields(TwoBody)
 U = fields(*TwoBody.control_labels, name="Control")
-P = fields("dt", "substeps", "gamma", "max_thrust", "target_a", "target_e", "a_tolerance", "e_tolerance", "shaping_scale",
-           "fuel_weight", "success_bonus", "failure_penalty", "sun_radius", "escape_radius", "speed_scale", "hohmann_delta_v",
-           "start_a", "start_e", name="Record")
+P = fields(
+    "dt",
+    "substeps",
+    "gamma",
+    "max_thrust",
+    "target_a",
+    "target_e",
+    "a_tolerance",
+    "e_tolerance",
+    "shaping_scale",
+    "fuel_weight",
+    "success_bonus",
+    "failure_penalty",
+    "sun_radius",
+    "escape_radius",
+    "speed_scale",
+    "hohmann_delta_v",
+    "start_a",
+    "start_e",
+    name="Record",
+)
 # the episode's Δv, and the task's reading of the current state (outcome): kept so that the reward,
 # terminal, info and observe formulas read it rather than computing the conic again
-M = fields("delta_v", "a", "e", "is_success", "fell_into_sun", "escaped", "inverse_a", "ex", "ey", name="Memory")
+M = fields(
+    "delta_v",
+    "a",
+    "e",
+    "is_success",
+    "fell_into_sun",
+    "escaped",
+    "inverse_a",
+    "ex",
+    "ey",
+    name="Memory",
+)
 V = fields("energy", ("angular_momentum", 3), ("eccentricity_vector", 3), name="Invariants")
 T = fields("shaping", "fuel", "terminal", name="Terms")
-I = fields("a", "e", "delta_v", "hohmann_delta_v", "is_success", "fell_into_sun", "escaped", name="Info")  # noqa: E741
-O = fields("radial_distance", "height", "radial_velocity", "along_track_velocity", "normal_velocity", "inverse_a", "eccentricity",
-           "eccentricity_radial", "eccentricity_along_track", name="Observation")
+I = fields(
+    "a", "e", "delta_v", "hohmann_delta_v", "is_success", "fell_into_sun", "escaped", name="Info"
+)  # noqa: E741
+O = fields(
+    "radial_distance",
+    "height",
+    "radial_velocity",
+    "along_track_velocity",
+    "normal_velocity",
+    "inverse_a",
+    "eccentricity",
+    "eccentricity_radial",
+    "eccentricity_along_track",
+    name="Observation",
+)
 D = fields("periapsis_argument", "true_anomaly", name="Draws")
 
 SUN_RADIUS, ESCAPE_RADIUS = 0.05, 20.0
@@ -42,7 +89,9 @@ def check_orbit(name, orbit):
     """``(a, e)`` of an ellipse between the Sun's floor and the escape radius, as floats."""
     a, e = validation.finite_vector(name, orbit, 2)
     if not (SUN_RADIUS < a * (1 - e) and a * (1 + e) < ESCAPE_RADIUS and 0 <= e < 1):
-        raise ValueError(f"{name} must be (a, e) with 0 <= e < 1 and the orbit between 0.05 and 20 AU, got {orbit!r}")
+        raise ValueError(
+            f"{name} must be (a, e) with 0 <= e < 1 and the orbit between 0.05 and 20 AU, got {orbit!r}"
+        )
     return float(a), float(e)
 
 
@@ -87,7 +136,10 @@ def outcome(x, m, p):
     (inside its floor now, or on a conic that plunges below it before the next step), escape."""
     c = osculating(x, p)
     m[M.a], m[M.e] = c.a, c.e
-    m[M.is_success] = np.logical_and(np.abs(c.a - p[P.target_a]) < p[P.a_tolerance], np.abs(c.e - p[P.target_e]) < p[P.e_tolerance])
+    m[M.is_success] = np.logical_and(
+        np.abs(c.a - p[P.target_a]) < p[P.a_tolerance],
+        np.abs(c.e - p[P.target_e]) < p[P.e_tolerance],
+    )
     m[M.fell_into_sun], m[M.escaped] = c.closest < p[P.sun_radius], c.r > p[P.escape_radius]
     m[M.inverse_a] = inverse_a(x, c, p)
     m[M.ex], m[M.ey] = c.ex, c.ey  # the eccentricity vector in the ecliptic
@@ -178,31 +230,73 @@ class KeplerTransferEnv(ThrustTask):
 
     sun_radius, escape_radius = SUN_RADIUS, ESCAPE_RADIUS
     arguments = (
-        Argument("start_orbit", (1.0, 0.0), "(a AU, e) of the start orbit, periapsis at a random angle", check_orbit),
-        Argument("target_orbit", PLANETS["mars"], "(a AU, e) to reach; named presets in ``PLANETS``", check_orbit, "Mars (1.5237, 0.093)"),
+        Argument(
+            "start_orbit",
+            (1.0, 0.0),
+            "(a AU, e) of the start orbit, periapsis at a random angle",
+            check_orbit,
+        ),
+        Argument(
+            "target_orbit",
+            PLANETS["mars"],
+            "(a AU, e) to reach; named presets in ``PLANETS``",
+            check_orbit,
+            "Mars (1.5237, 0.093)",
+        ),
         Argument("gamma", GAMMA_SUN_AU_YR, "G M_sun, AU³/yr²", validation.greater_than_zero, "4π²"),
-        Argument("max_thrust", 1.0, "AU/yr² at ``|action| >= 1`` (1 AU/yr² = 1.50·10⁻⁴ m/s²)", validation.at_least_zero),
+        Argument(
+            "max_thrust",
+            1.0,
+            "AU/yr² at ``|action| >= 1`` (1 AU/yr² = 1.50·10⁻⁴ m/s²)",
+            validation.at_least_zero,
+        ),
         Argument("a_tolerance", 0.01, "success tolerance of a, AU", validation.greater_than_zero),
         Argument("e_tolerance", 0.01, "success tolerance of e", validation.greater_than_zero),
-        Argument("shaping_scale", 10.0, "weight of the distance to the target elements", validation.at_least_zero),
+        Argument(
+            "shaping_scale",
+            10.0,
+            "weight of the distance to the target elements",
+            validation.at_least_zero,
+        ),
         Argument("fuel_weight", 1.0, "reward per AU/yr of Δv", validation.at_least_zero),
         Argument("success_bonus", 10.0, "terminal reward of success", validation.at_least_zero),
-        Argument("failure_penalty", 10.0, "terminal penalty of falling into the Sun or escaping", validation.at_least_zero),
+        Argument(
+            "failure_penalty",
+            10.0,
+            "terminal penalty of falling into the Sun or escaping",
+            validation.at_least_zero,
+        ),
         Argument("dt", 0.01, "control period, yr", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D,
-                        booleans=("is_success", "fell_into_sun", "escaped"))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("is_success", "fell_into_sun", "escaped"),
+    )
 
     def setup(self, render_mode):
         self.start_env(TwoBody(self.gamma), render_mode)
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (O._size,), dtype=np.float32)
-        (self.start_a, self.start_e), (self.target_a, self.target_e) = self.start_orbit, self.target_orbit
+        (self.start_a, self.start_e), (self.target_a, self.target_e) = (
+            self.start_orbit,
+            self.target_orbit,
+        )
         self.speed_scale = np.sqrt(self.gamma / self.target_a)
         # the impulsive benchmark is defined from a circular start orbit inside the target's periapsis
         outward = self.start_e == 0 and self.start_a < self.target_a * (1 - self.target_e)
-        self.hohmann_delta_v = hohmann_delta_v(self.start_a, *self.target_orbit, gamma=self.gamma) if outward else float("nan")
+        self.hohmann_delta_v = (
+            hohmann_delta_v(self.start_a, *self.target_orbit, gamma=self.gamma)
+            if outward
+            else float("nan")
+        )
 
     def draw(self, rng):
         # rng.uniform(0, 2π) twice: 0 + 2π · rng.random(), the same bits, without uniform's overhead
@@ -212,8 +306,13 @@ class KeplerTransferEnv(ThrustTask):
     def conic(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """The osculating conic of state(s): ``r``, ``a``, ``e_vec`` (..., 3), ``e``, ``closest`` (within dt)."""
         c = osculating(np.moveaxis(state, -1, 0), pack_record(self))
-        return {"r": np.asarray(c.r), "a": np.asarray(c.a), "e_vec": np.stack(np.broadcast_arrays(c.ex, c.ey, c.ez), axis=-1),
-                "e": np.asarray(c.e), "closest": np.asarray(c.closest)}
+        return {
+            "r": np.asarray(c.r),
+            "a": np.asarray(c.a),
+            "e_vec": np.stack(np.broadcast_arrays(c.ex, c.ey, c.ez), axis=-1),
+            "e": np.asarray(c.e),
+            "closest": np.asarray(c.closest),
+        }
 
     def potential(self, state: np.ndarray) -> np.ndarray:
         """The shaping potential Φ of state(s)."""
@@ -227,7 +326,13 @@ class KeplerTransferEnv(ThrustTask):
         cos, sin = radial_direction(x)
         tx, ty, tz = bx * p[P.max_thrust], by * p[P.max_thrust], bz * p[P.max_thrust]
         # radial (cos, sin, 0), along-track (-sin, cos, 0), normal (0, 0, 1)
-        put3(u, U.thrust_x, (tx * cos + ty * -sin) + tz * 0.0, (tx * sin + ty * cos) + tz * 0.0, (tx * 0.0 + ty * 0.0) + tz * 1.0)
+        put3(
+            u,
+            U.thrust_x,
+            (tx * cos + ty * -sin) + tz * 0.0,
+            (tx * sin + ty * cos) + tz * 0.0,
+            (tx * 0.0 + ty * 0.0) + tz * 1.0,
+        )
 
     @staticmethod
     @formula
@@ -240,9 +345,19 @@ class KeplerTransferEnv(ThrustTask):
         """Non-finite, or an RK4 step spanning more than one radian of the local orbital angle at the
         closest approach to the Sun (above its floor) before the next step."""
         ok = all_finite(x)
-        closest = conic_elements(where(ok, x[X.x], 1.0), where(ok, x[X.y], 1.0), where(ok, x[X.z], 1.0), where(ok, x[X.vx], 1.0),
-                                 where(ok, x[X.vy], 1.0), where(ok, x[X.vz], 1.0), p[P.gamma], p[P.dt]).closest
-        coarse = too_coarse(np.maximum(closest, p[P.sun_radius]), p[P.gamma], p[P.dt] / p[P.substeps], 1.0)
+        closest = conic_elements(
+            where(ok, x[X.x], 1.0),
+            where(ok, x[X.y], 1.0),
+            where(ok, x[X.z], 1.0),
+            where(ok, x[X.vx], 1.0),
+            where(ok, x[X.vy], 1.0),
+            where(ok, x[X.vz], 1.0),
+            p[P.gamma],
+            p[P.dt],
+        ).closest
+        coarse = too_coarse(
+            np.maximum(closest, p[P.sun_radius]), p[P.gamma], p[P.dt] / p[P.substeps], 1.0
+        )
         return np.logical_or(np.logical_not(ok), coarse)
 
     @staticmethod
@@ -268,7 +383,9 @@ class KeplerTransferEnv(ThrustTask):
     @staticmethod
     @formula
     def terminal(x, m, p):
-        return np.logical_or(np.logical_or(m[M.is_success] != 0.0, m[M.fell_into_sun] != 0.0), m[M.escaped] != 0.0)
+        return np.logical_or(
+            np.logical_or(m[M.is_success] != 0.0, m[M.fell_into_sun] != 0.0), m[M.escaped] != 0.0
+        )
 
     @staticmethod
     @formula
@@ -281,8 +398,17 @@ class KeplerTransferEnv(ThrustTask):
     @staticmethod
     @formula
     def info(x, m, terminated, p, i):
-        i[I.a], i[I.e], i[I.delta_v], i[I.hohmann_delta_v] = m[M.a], m[M.e], m[M.delta_v], p[P.hohmann_delta_v]
-        i[I.is_success], i[I.fell_into_sun], i[I.escaped] = m[M.is_success], m[M.fell_into_sun], m[M.escaped]
+        i[I.a], i[I.e], i[I.delta_v], i[I.hohmann_delta_v] = (
+            m[M.a],
+            m[M.e],
+            m[M.delta_v],
+            p[P.hohmann_delta_v],
+        )
+        i[I.is_success], i[I.fell_into_sun], i[I.escaped] = (
+            m[M.is_success],
+            m[M.fell_into_sun],
+            m[M.escaped],
+        )
 
     @staticmethod
     @formula
@@ -304,8 +430,15 @@ class KeplerTransferEnv(ThrustTask):
     @formula
     def initial_state(d, p, x):
         # on the start orbit in the ecliptic, periapsis and phase drawn
-        rx, ry, rz, vx, vy, vz = elliptic_state(p[P.start_a], p[P.start_e], 0.0, 0.0, d[D.periapsis_argument], d[D.true_anomaly],
-                                                p[P.gamma])
+        rx, ry, rz, vx, vy, vz = elliptic_state(
+            p[P.start_a],
+            p[P.start_e],
+            0.0,
+            0.0,
+            d[D.periapsis_argument],
+            d[D.true_anomaly],
+            p[P.gamma],
+        )
         put3(x, X.x, rx, ry, rz)
         put3(x, X.vx, vx, vy, vz)
 
@@ -320,4 +453,6 @@ class KeplerTransferEnv(ThrustTask):
             periapsis_angle = float(el["ascending_node"] + el["periapsis_argument"])
             orbit = ellipse_points(float(el["a"]), float(el["e"]), periapsis_angle)
         extent = 1.15 * self.target_a * (1 + self.target_e)
-        return draw_heliocentric(state[:3], orbit, self.target_orbit, self.start_orbit, self.trail(), extent)
+        return draw_heliocentric(
+            state[:3], orbit, self.target_orbit, self.start_orbit, self.trail(), extent
+        )

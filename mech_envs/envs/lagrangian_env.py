@@ -47,13 +47,20 @@ def _choice(options):
         if value not in options:
             raise ValueError(f"{name} must be one of {list(options)}, got {value!r}")
         return value
+
     return check
 
 
 def _per_component(name: str, value, length: int) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (length,)).copy() if np.ndim(value) == 0 else np.array(value, dtype=np.float64)
+    arr = (
+        np.broadcast_to(np.asarray(value, dtype=np.float64), (length,)).copy()
+        if np.ndim(value) == 0
+        else np.array(value, dtype=np.float64)
+    )
     if arr.shape != (length,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be a finite number or a sequence of {length} finite numbers, got {value!r}")
+        raise ValueError(
+            f"{name} must be a finite number or a sequence of {length} finite numbers, got {value!r}"
+        )
     return arr
 
 
@@ -121,24 +128,68 @@ class LagrangianEnv(MechEnv):
     arguments = (
         Argument("model", None, "a :class:`~mech_envs.lagrangian.LagrangianModel`", _model, "-"),
         Argument("parameters", None, "``{symbol: value}`` for T and V's parameters", _as_is, "{}"),
-        Argument("actuated", None, "coordinates that receive a generalised force", _as_is, "all free coordinates"),
-        Argument("max_force", 1.0, "force limit(s) at ``|action| = 1`` (scalar or per control)", _as_is),
+        Argument(
+            "actuated",
+            None,
+            "coordinates that receive a generalised force",
+            _as_is,
+            "all free coordinates",
+        ),
+        Argument(
+            "max_force", 1.0, "force limit(s) at ``|action| = 1`` (scalar or per control)", _as_is
+        ),
         Argument("target", None, "x* = (q*, q'*), length 2n", _as_is, "zeros"),
         Argument("state_cost", None, "diagonal of W, length 2n", _as_is, "1 on q, 0.1 on q'"),
         Argument("action_cost", 0.01, "weight of ``|action|²``", validation.at_least_zero),
-        Argument("reward", "quadratic", "``\"quadratic\"`` or ``\"alive\"`` (Rewards)", _choice(REWARDS), '"quadratic"'),
-        Argument("tolerance", 1.0, "the alive reward's scale of ``sqrt(eᵀ W e)``", validation.greater_than_zero),
-        Argument("bounds", None, "``{coordinate: (low, high)}``: leaving them terminates", _as_is, "none"),
-        Argument("terminate", None, "a sympy condition in the coordinates that terminates", _as_is, "none"),
-        Argument("success_tolerance", None, "per state component, for ``is_success``", _as_is, "0.1 on q, 0.5 on q'"),
+        Argument(
+            "reward",
+            "quadratic",
+            '``"quadratic"`` or ``"alive"`` (Rewards)',
+            _choice(REWARDS),
+            '"quadratic"',
+        ),
+        Argument(
+            "tolerance",
+            1.0,
+            "the alive reward's scale of ``sqrt(eᵀ W e)``",
+            validation.greater_than_zero,
+        ),
+        Argument(
+            "bounds", None, "``{coordinate: (low, high)}``: leaving them terminates", _as_is, "none"
+        ),
+        Argument(
+            "terminate",
+            None,
+            "a sympy condition in the coordinates that terminates",
+            _as_is,
+            "none",
+        ),
+        Argument(
+            "success_tolerance",
+            None,
+            "per state component, for ``is_success``",
+            _as_is,
+            "0.1 on q, 0.5 on q'",
+        ),
         Argument("angular", (), "coordinates that are angles", _as_is),
-        Argument("zero_direction", "down", "where an angle's zero points in the picture: one of "
-                 "``down, up, right, left``, or a dict per coordinate", _as_is, '"down"'),
+        Argument(
+            "zero_direction",
+            "down",
+            "where an angle's zero points in the picture: one of "
+            "``down, up, right, left``, or a dict per coordinate",
+            _as_is,
+            '"down"',
+        ),
         Argument("initial_state", None, "the start's centre, length 2n", _as_is, "target"),
         Argument("initial_noise", 0.1, "the start's half-width, per state component", _as_is),
         Argument("velocity_scale", 1.0, "observation scale of q'", validation.greater_than_zero),
         Argument("obs_bound", 10.0, "observation clip", validation.greater_than_zero),
-        Argument("max_episode_steps", 200, "episode length (the env truncates itself)", validation.integer(1)),
+        Argument(
+            "max_episode_steps",
+            200,
+            "episode length (the env truncates itself)",
+            validation.integer(1),
+        ),
         Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
@@ -159,58 +210,100 @@ class LagrangianEnv(MechEnv):
 
     def setup(self, render_mode):
         model = self.model
-        self._given = {a.name: getattr(self, a.name) for a in self.arguments} | {"render_mode": render_mode}
+        self._given = {a.name: getattr(self, a.name) for a in self.arguments} | {
+            "render_mode": render_mode
+        }
         system = model.to_system(self.parameters or {}, actuated=self.actuated)
         if system.control_dim == 0:
-            raise ValueError("actuated must name at least one coordinate (or the model must have a driven one): the env needs an action")
+            raise ValueError(
+                "actuated must name at least one coordinate (or the model must have a driven one): the env needs an action"
+            )
         n = len(model.coordinates)
         self.n = n
         self.start_env(system, render_mode)
         for q in self.angular:
             if q not in model.coordinates:
-                raise ValueError(f"angular coordinate {q!r} is not one of the coordinates {model.coordinates}")
+                raise ValueError(
+                    f"angular coordinate {q!r} is not one of the coordinates {model.coordinates}"
+                )
         for name, value in system.parameters.items():
             setattr(self, f"param_{name}", value)
         self.max_force = _per_component("max_force", self.max_force, system.control_dim)
         if np.any(self.max_force < 0):
             raise ValueError(f"the control limit must be finite and >= 0, got {self.max_force}")
-        self.target = np.zeros(2 * n) if self.target is None else _per_component("target", self.target, 2 * n)
-        self.state_cost = np.r_[np.ones(n), 0.1 * np.ones(n)] if self.state_cost is None else _per_component("state_cost", self.state_cost, 2 * n)
+        self.target = (
+            np.zeros(2 * n) if self.target is None else _per_component("target", self.target, 2 * n)
+        )
+        self.state_cost = (
+            np.r_[np.ones(n), 0.1 * np.ones(n)]
+            if self.state_cost is None
+            else _per_component("state_cost", self.state_cost, 2 * n)
+        )
         if np.any(self.state_cost < 0):
             raise ValueError(f"state_cost must be >= 0, got {self.state_cost}")
         self.alive = float(self.reward == "alive")
         default_tolerance = np.r_[0.1 * np.ones(n), 0.5 * np.ones(n)]
-        self.success_tolerance = default_tolerance if self.success_tolerance is None else _per_component("success_tolerance", self.success_tolerance, 2 * n)
+        self.success_tolerance = (
+            default_tolerance
+            if self.success_tolerance is None
+            else _per_component("success_tolerance", self.success_tolerance, 2 * n)
+        )
         self.low, self.high = np.full(n, -np.inf), np.full(n, np.inf)
         for q, (low, high) in dict(self.bounds or {}).items():
             if q not in model.coordinates:
                 raise ValueError(f"bounds: {q!r} is not one of the coordinates {model.coordinates}")
             if not float(low) < float(high):
-                raise ValueError(f"bounds of {q!r} must be (low, high) with low < high, got {(low, high)!r}")
+                raise ValueError(
+                    f"bounds of {q!r} must be (low, high) with low < high, got {(low, high)!r}"
+                )
             i = model.coordinates.index(q)
             self.low[i], self.high[i] = float(low), float(high)
-        self.initial_state = self.target.copy() if self.initial_state is None else _per_component("initial_state", self.initial_state, 2 * n)
+        self.initial_state = (
+            self.target.copy()
+            if self.initial_state is None
+            else _per_component("initial_state", self.initial_state, 2 * n)
+        )
         self.initial_noise = _per_component("initial_noise", self.initial_noise, 2 * n)
         if np.any(self.initial_noise < 0):
             raise ValueError(f"initial_noise must be >= 0, got {self.initial_noise}")
-        directions = self.zero_direction if isinstance(self.zero_direction, Mapping) else {q: self.zero_direction for q in model.coordinates}
+        directions = (
+            self.zero_direction
+            if isinstance(self.zero_direction, Mapping)
+            else {q: self.zero_direction for q in model.coordinates}
+        )
         for q, direction in directions.items():
             if direction not in ZERO_DIRECTIONS:
-                raise ValueError(f"zero_direction must be one of {list(ZERO_DIRECTIONS)}, got {direction!r} for {q!r}")
-        self._zero_angles = np.array([ZERO_DIRECTIONS[directions.get(q, "down")] for q in model.coordinates])
-        self.observation_space = gym.spaces.Box(-self.obs_bound, self.obs_bound, (self.layout.observation._size,), dtype=np.float32)
+                raise ValueError(
+                    f"zero_direction must be one of {list(ZERO_DIRECTIONS)}, got {direction!r} for {q!r}"
+                )
+        self._zero_angles = np.array(
+            [ZERO_DIRECTIONS[directions.get(q, "down")] for q in model.coordinates]
+        )
+        self.observation_space = gym.spaces.Box(
+            -self.obs_bound, self.obs_bound, (self.layout.observation._size,), dtype=np.float32
+        )
         centre = np.r_[self.initial_state, 0.0]  # the time slot, whether or not the model has one
         rates = np.empty(len(centre))
         with np.errstate(all="ignore"):  # a singular mass matrix divides by zero
-            type(self).rates(centre, np.zeros(system.control_dim), task_layer.pack_record(self), rates)
+            type(self).rates(
+                centre, np.zeros(system.control_dim), task_layer.pack_record(self), rates
+            )
         if not np.all(np.isfinite(rates[: 2 * n])):
-            raise ValueError(f"the mass matrix ∂²T/∂q'∂q' is singular at the start state {self.initial_state.tolist()} (the "
-                             "accelerations there are not finite): the coordinates are singular there (a pole of spherical "
-                             "coordinates, say); move initial_state or choose other coordinates")
-        if self.spec is None:  # an env built directly: a spec that rebuilds it (env checkers make a second one)
+            raise ValueError(
+                f"the mass matrix ∂²T/∂q'∂q' is singular at the start state {self.initial_state.tolist()} (the "
+                "accelerations there are not finite): the coordinates are singular there (a pole of spherical "
+                "coordinates, say); move initial_state or choose other coordinates"
+            )
+        if (
+            self.spec is None
+        ):  # an env built directly: a spec that rebuilds it (env checkers make a second one)
             given = {k: v for k, v in self._given.items() if k != "render_mode"}
-            self.spec = gym.envs.registration.EnvSpec(f"mech_envs/Lagrangian-{type(self).key}-v1", entry_point=ENTRY_POINT,
-                                                      max_episode_steps=self.max_episode_steps, kwargs=given)
+            self.spec = gym.envs.registration.EnvSpec(
+                f"mech_envs/Lagrangian-{type(self).key}-v1",
+                entry_point=ENTRY_POINT,
+                max_episode_steps=self.max_episode_steps,
+                kwargs=given,
+            )
 
     def draw(self, rng):
         x = self.initial_state + rng.uniform(-1.0, 1.0, 2 * self.n) * self.initial_noise
@@ -238,11 +331,17 @@ class LagrangianEnv(MechEnv):
         for i in range(n):
             centre = np.array([-1.0 + (2 * i + 1) / n, 0.0])
             ring = np.linspace(0, 2 * np.pi, 49)
-            canvas.polyline(centre + radius * np.stack([np.cos(ring), np.sin(ring)], -1), (190, 190, 180), 2)
+            canvas.polyline(
+                centre + radius * np.stack([np.cos(ring), np.sin(ring)], -1), (190, 190, 180), 2
+            )
             if angular[i]:
                 zero = self._zero_angles[i]
-                hand = centre + radius * np.array([np.cos(zero + state[i]), np.sin(zero + state[i])])
-                goal = centre + radius * np.array([np.cos(zero + self.target[i]), np.sin(zero + self.target[i])])
+                hand = centre + radius * np.array(
+                    [np.cos(zero + state[i]), np.sin(zero + state[i])]
+                )
+                goal = centre + radius * np.array(
+                    [np.cos(zero + self.target[i]), np.sin(zero + self.target[i])]
+                )
             else:
                 hand = centre + np.array([radius * np.tanh(state[i] - self.target[i]), 0.0])
                 goal = centre
@@ -276,23 +375,72 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
     n = len(model.coordinates)
     names = [q.func.__name__ for q in model.coordinates]
     controls = len(actuated) + len(model.driven)
-    X = fields(*names, *[f"{name}_dot" for name in names], *(["t"] if model.explicitly_time_dependent else []), name="State")
-    P = fields(*[f"param_{name}" for name in model.parameter_names()], "dt", "substeps", ("max_force", controls), ("target", 2 * n),
-               ("state_cost", 2 * n), "action_cost", "alive", "tolerance", ("low", n), ("high", n), ("success_tolerance", 2 * n),
-               "velocity_scale", name="Record")
+    X = fields(
+        *names,
+        *[f"{name}_dot" for name in names],
+        *(["t"] if model.explicitly_time_dependent else []),
+        name="State",
+    )
+    P = fields(
+        *[f"param_{name}" for name in model.parameter_names()],
+        "dt",
+        "substeps",
+        ("max_force", controls),
+        ("target", 2 * n),
+        ("state_cost", 2 * n),
+        "action_cost",
+        "alive",
+        "tolerance",
+        ("low", n),
+        ("high", n),
+        ("success_tolerance", 2 * n),
+        "velocity_scale",
+        name="Record",
+    )
     conserved = model.conserved_under(actuated)
     M = fields("steps", name="Memory")
     V = fields(*[f"p_{q.func.__name__}" for q in conserved], name="Invariants")
     T = fields("tracking", "action", name="Terms")
     I = fields("energy", "is_success", name="Info")  # noqa: E741
-    O = fields(*[part for name, a in zip(names, angular_mask) for part in ((f"cos_{name}", f"sin_{name}") if a else (name,))],
-               *[f"{name}_dot" for name in names], name="Observation")
+    O = fields(
+        *[
+            part
+            for name, a in zip(names, angular_mask)
+            for part in ((f"cos_{name}", f"sin_{name}") if a else (name,))
+        ],
+        *[f"{name}_dot" for name in names],
+        name="Observation",
+    )
     # the formulas below close over plain ints, not the records: numba keys its disk cache on a pickle of
     # a kernel's closure, and these classes, made at run time, would pickle differently in every process
-    nx, target, cost, tol, max_force, tolerance = 2 * n, P.target, P.state_cost, P.success_tolerance, P.max_force, P.tolerance
-    alive_flag, action_cost, low, high, velocity_scale = P.alive, P.action_cost, P.low, P.high, P.velocity_scale
-    tracking, action, steps, energy_slot, success = T.tracking, T.action, M.steps, I.energy, I.is_success
-    rates, energy, momenta, terminate = generated.rates, generated.energy, generated.momenta, generated.terminate
+    nx, target, cost, tol, max_force, tolerance = (
+        2 * n,
+        P.target,
+        P.state_cost,
+        P.success_tolerance,
+        P.max_force,
+        P.tolerance,
+    )
+    alive_flag, action_cost, low, high, velocity_scale = (
+        P.alive,
+        P.action_cost,
+        P.low,
+        P.high,
+        P.velocity_scale,
+    )
+    tracking, action, steps, energy_slot, success = (
+        T.tracking,
+        T.action,
+        M.steps,
+        I.energy,
+        I.is_success,
+    )
+    rates, energy, momenta, terminate = (
+        generated.rates,
+        generated.energy,
+        generated.momenta,
+        generated.terminate,
+    )
 
     @formula
     def error(x, p, i):
@@ -363,11 +511,33 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
         for i in range(n):
             o[j + i] = x[n + i] / p[velocity_scale]
 
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, booleans=("is_success",))
-    namespace = {"layout": layout, "key": generated.__name__.rsplit("_", 1)[-1], "__module__": __name__,
-                 "__doc__": LagrangianEnv.__doc__}
-    for name, function in (("control", control), ("rates", rates), ("reward", reward), ("terminal", terminal), ("remember", remember),
-                           ("begin", begin), ("invariants", invariants), ("info", info), ("observe", observe)):
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        booleans=("is_success",),
+    )
+    namespace = {
+        "layout": layout,
+        "key": generated.__name__.rsplit("_", 1)[-1],
+        "__module__": __name__,
+        "__doc__": LagrangianEnv.__doc__,
+    }
+    for name, function in (
+        ("control", control),
+        ("rates", rates),
+        ("reward", reward),
+        ("terminal", terminal),
+        ("remember", remember),
+        ("begin", begin),
+        ("invariants", invariants),
+        ("info", info),
+        ("observe", observe),
+    ):
         namespace[name] = staticmethod(function)
     return type(f"LagrangianEnv_{namespace['key']}", (LagrangianEnv,), namespace)
 

@@ -10,7 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs import validation
-from mech_envs.envs.rigid_body_common import FREE_BODY_RECORD, FreeBodyTask, O, V, X, unit_quaternion, vector_of
+from mech_envs.envs.rigid_body_common import (
+    FREE_BODY_RECORD,
+    FreeBodyTask,
+    O,
+    V,
+    X,
+    unit_quaternion,
+    vector_of,
+)
 from mech_envs.envs.task import Argument, TaskLayout, fields
 from mech_envs.formula import formula
 from mech_envs.systems import rigid_body_fast as body
@@ -83,19 +91,41 @@ class NutationDampingEnv(FreeBodyTask):
     arguments = (
         Argument("inertia", (0.4, 0.4, 0.6), "principal moments, kg·m²; ``I1 = I2``", vector_of(3)),
         Argument("spin_rate", 1.0, "spin about axis 3, rad/s", validation.greater_than_zero),
-        Argument("transverse_rate", (0.05, 0.2), "range of the initial transverse rate magnitude, rad/s", rate_range),
+        Argument(
+            "transverse_rate",
+            (0.05, 0.2),
+            "range of the initial transverse rate magnitude, rad/s",
+            rate_range,
+        ),
         Argument("max_torque", 0.01, "N·m at ``|action| = 1``", validation.at_least_zero),
         Argument("action_cost", 0.001, "weight of action² in the cost", validation.at_least_zero),
-        Argument("success_rate", 0.01, "transverse rate / spin_rate counted as damped", validation.at_least_zero),
+        Argument(
+            "success_rate",
+            0.01,
+            "transverse rate / spin_rate counted as damped",
+            validation.at_least_zero,
+        ),
         Argument("dt", 0.1, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D, booleans=("is_success",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("is_success",),
+    )
 
     def setup(self, render_mode):
         system = RigidBody(self.inertia)
         if not system.symmetric:
-            raise ValueError(f"inertia {tuple(system.inertia)}: this task needs an axisymmetric body, I1 = I2")
+            raise ValueError(
+                f"inertia {tuple(system.inertia)}: this task needs an axisymmetric body, I1 = I2"
+            )
         self.start_free_body(system, render_mode)
 
     @property
@@ -110,13 +140,19 @@ class NutationDampingEnv(FreeBodyTask):
 
     def draw(self, rng):
         # the transverse rate's magnitude and phase, then a uniformly random attitude (rotations.random)
-        return (rng.uniform(*self.transverse_rate), rng.uniform(0.0, 2 * np.pi), *rng.standard_normal(4))
+        return (
+            rng.uniform(*self.transverse_rate),
+            rng.uniform(0.0, 2 * np.pi),
+            *rng.standard_normal(4),
+        )
 
     # ----- the formulas (the invariants, the observation and numerically_bad: FreeBodyTask's) -------
     @staticmethod
     @formula
     def initial_state(d, p, x):
-        x[X.qw], x[X.qx], x[X.qy], x[X.qz] = unit_quaternion(d[D.gauss_w], d[D.gauss_x], d[D.gauss_y], d[D.gauss_z])
+        x[X.qw], x[X.qx], x[X.qy], x[X.qz] = unit_quaternion(
+            d[D.gauss_w], d[D.gauss_x], d[D.gauss_y], d[D.gauss_z]
+        )
         x[X.w1] = d[D.magnitude] * np.cos(d[D.phase])
         x[X.w2] = d[D.magnitude] * np.sin(d[D.phase])
         x[X.w3] = p[P.spin_rate]
@@ -136,7 +172,9 @@ class NutationDampingEnv(FreeBodyTask):
     @staticmethod
     @formula
     def reward(x0, x, a, m, p, terms):
-        terms[T.nutation] = -(x[X.w1] * x[X.w1] + x[X.w2] * x[X.w2]) / (p[P.spin_rate] * p[P.spin_rate])
+        terms[T.nutation] = -(x[X.w1] * x[X.w1] + x[X.w2] * x[X.w2]) / (
+            p[P.spin_rate] * p[P.spin_rate]
+        )
         terms[T.action] = -p[P.action_cost] * (a[A.tau1] * a[A.tau1])
 
     @staticmethod
@@ -144,4 +182,6 @@ class NutationDampingEnv(FreeBodyTask):
     def info(x, m, terminated, p, i):
         transverse = np.hypot(x[X.w1], x[X.w2])
         i[I.transverse_rate] = transverse
-        i[I.is_success] = np.logical_and(transverse <= p[P.success_rate] * p[P.spin_rate], np.logical_not(terminated))
+        i[I.is_success] = np.logical_and(
+            transverse <= p[P.success_rate] * p[P.spin_rate], np.logical_not(terminated)
+        )

@@ -20,7 +20,9 @@ from mech_envs.systems.rigid_body import RigidBody, angular_momentum, kinetic_en
 
 X = state_fields(RigidBody)
 
-MAX_TURN_PER_SUBSTEP = 0.5  # rad; RK4's local error grows as (|w| h)^5: past this it is no integrator
+MAX_TURN_PER_SUBSTEP = (
+    0.5  # rad; RK4's local error grows as (|w| h)^5: past this it is no integrator
+)
 
 
 @formula
@@ -67,22 +69,30 @@ def euler_quaternion(phi, theta, psi) -> np.ndarray:
     """Quaternion (..., 4) of the z-x-z Euler angles (φ about z, θ about the line of nodes, ψ about
     axis 3): the product ``q_z(φ) ⊗ q_x(θ) ⊗ q_z(ψ)`` multiplied out (tests/test_rigid_body.py checks
     it against the product)."""
-    phi, theta, psi = np.asarray(phi, dtype=float), np.asarray(theta, dtype=float), np.asarray(psi, dtype=float)
+    phi, theta, psi = (
+        np.asarray(phi, dtype=float),
+        np.asarray(theta, dtype=float),
+        np.asarray(psi, dtype=float),
+    )
     return np.stack(np.broadcast_arrays(*euler_components(phi, theta, psi)), axis=-1)
 
 
 # ----- argument checks ---------------------------------------------------------------------------
 def vector_of(length: int):
     """A check: a finite vector of ``length`` entries, as a tuple of floats."""
+
     def check(name: str, value) -> tuple[float, ...]:
         return tuple(float(v) for v in validation.finite_vector(name, value, length))
+
     return check
 
 
 def optional(check):
     """A check that lets None through (a default computed from the other arguments) and checks the rest."""
+
     def check_unless_none(name: str, value):
         return None if value is None else check(name, value)
+
     return check_unless_none
 
 
@@ -104,16 +114,23 @@ class FreeBodyTask(MechEnv):
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         layout = cls.__dict__.get("layout")
-        if layout is not None and layout.record._fields[:len(FREE_BODY_RECORD)] != FREE_BODY_RECORD:
-            raise TypeError(f"{cls.__name__}: a free-body task's record must start with {FREE_BODY_RECORD}")
+        if (
+            layout is not None
+            and layout.record._fields[: len(FREE_BODY_RECORD)] != FREE_BODY_RECORD
+        ):
+            raise TypeError(
+                f"{cls.__name__}: a free-body task's record must start with {FREE_BODY_RECORD}"
+            )
 
     def start_free_body(self, system: RigidBody, render_mode) -> None:
         """:meth:`MechEnv.start_env`, the record's inertia, the turn-limit check and the observation space."""
         self.start_env(system, render_mode)
         self.i1, self.i2, self.i3 = (float(i) for i in system.inertia)
         if self.spin_rate * self.dt / self.substeps > MAX_TURN_PER_SUBSTEP:
-            raise ValueError(f"spin_rate * dt / substeps = {self.spin_rate * self.dt / self.substeps:.3g} rad exceeds "
-                             f"{MAX_TURN_PER_SUBSTEP} rad per RK4 substep: raise substeps (or lower spin_rate)")
+            raise ValueError(
+                f"spin_rate * dt / substeps = {self.spin_rate * self.dt / self.substeps:.3g} rad exceeds "
+                f"{MAX_TURN_PER_SUBSTEP} rad per RK4 substep: raise substeps (or lower spin_rate)"
+            )
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (O._size,), dtype=np.float32)
 
@@ -127,7 +144,9 @@ class FreeBodyTask(MechEnv):
     def invariants(x, p, v):
         # the system's energy with no potential (a free body: M g R = 0), and L = R(q) I w
         v[V.energy] = kinetic_energy(x[X.w1], x[X.w2], x[X.w3], p[F.i1], p[F.i2], p[F.i3])
-        l1, l2, l3 = angular_momentum(x[X.qw], x[X.qx], x[X.qy], x[X.qz], x[X.w1], x[X.w2], x[X.w3], p[F.i1], p[F.i2], p[F.i3])
+        l1, l2, l3 = angular_momentum(
+            x[X.qw], x[X.qx], x[X.qy], x[X.qz], x[X.w1], x[X.w2], x[X.w3], p[F.i1], p[F.i2], p[F.i3]
+        )
         put3(v, V.angular_momentum, l1, l2, l3)
 
     @staticmethod

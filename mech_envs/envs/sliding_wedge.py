@@ -20,8 +20,21 @@ from mech_envs.systems.sliding_wedge import SlidingWedge, energies
 X = state_fields(SlidingWedge)
 A = fields("accel", name="Action")
 U = fields(*SlidingWedge.control_labels, name="Control")
-P = fields("dt", "substeps", "max_accel", "action_cost", "incline_length", "height", "mass", "gravity", "g_sin", "sin", "cos",
-           "velocity_scale", name="Record")
+P = fields(
+    "dt",
+    "substeps",
+    "max_accel",
+    "action_cost",
+    "incline_length",
+    "height",
+    "mass",
+    "gravity",
+    "g_sin",
+    "sin",
+    "cos",
+    "velocity_scale",
+    name="Record",
+)
 M = fields("target", name="Memory")
 V = fields("energy", "wedge_frame_energy", name="Invariants")
 T = fields("tracking", "action", name="Terms")
@@ -92,22 +105,50 @@ class SlidingWedgeEnv(MechEnv):
     """
 
     arguments = (
-        Argument("angle", float(np.radians(30.0)), "incline angle α, rad", validation.within(1e-6, np.pi / 2 - 1e-6), "30° (0.5236)"),
+        Argument(
+            "angle",
+            float(np.radians(30.0)),
+            "incline angle α, rad",
+            validation.within(1e-6, np.pi / 2 - 1e-6),
+            "30° (0.5236)",
+        ),
         Argument("incline_length", 2.0, "L, m", validation.greater_than_zero),
         Argument("gravity", 9.81, "g, m/s²", validation.at_least_zero),
-        Argument("max_accel", 10.0, "wedge acceleration at ``|action| = 1``, m/s²", validation.at_least_zero),
+        Argument(
+            "max_accel",
+            10.0,
+            "wedge acceleration at ``|action| = 1``, m/s²",
+            validation.at_least_zero,
+        ),
         Argument("action_cost", 0.01, "weight of action² in the reward", validation.at_least_zero),
         Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, booleans=("is_success",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        booleans=("is_success",),
+    )
     episode_parameters = ("target",)
 
     def setup(self, render_mode):
-        system = SlidingWedge(angle=self.angle, incline_length=self.incline_length, gravity=self.gravity)
+        system = SlidingWedge(
+            angle=self.angle, incline_length=self.incline_length, gravity=self.gravity
+        )
         self.start_env(system, render_mode)
         self.observation_space = gym.spaces.Box(-5.0, 5.0, (O._size,), dtype=np.float32)
-        self.height, self.mass, self.g_sin, self.sin, self.cos = system.height, system.mass, system.g_sin, system.sin, system.cos
+        self.height, self.mass, self.g_sin, self.sin, self.cos = (
+            system.height,
+            system.mass,
+            system.g_sin,
+            system.sin,
+            system.cos,
+        )
         self.velocity_scale = float(np.sqrt(max(system.gravity, 1e-12) * system.incline_length))
         self.target_range = (0.25 * system.incline_length, 0.75 * system.incline_length)
         # The target of the current episode(s): a float for one env, a (B,) array for a batch of them
@@ -153,14 +194,25 @@ class SlidingWedgeEnv(MechEnv):
     @staticmethod
     @formula
     def invariants(x, p, v):
-        v[V.energy], v[V.wedge_frame_energy] = energies(x[X.q], x[X.q_dot], x[X.v_wedge], p[P.mass], p[P.gravity], p[P.height],
-                                                        p[P.sin], p[P.cos])
+        v[V.energy], v[V.wedge_frame_energy] = energies(
+            x[X.q],
+            x[X.q_dot],
+            x[X.v_wedge],
+            p[P.mass],
+            p[P.gravity],
+            p[P.height],
+            p[P.sin],
+            p[P.cos],
+        )
 
     @staticmethod
     @formula
     def info(x, m, terminated, p, i):
         error = x[X.q] - m[M.target]
-        held = np.logical_and(np.abs(error) < 0.05 * p[P.incline_length], np.abs(x[X.q_dot]) < 0.05 * p[P.velocity_scale])
+        held = np.logical_and(
+            np.abs(error) < 0.05 * p[P.incline_length],
+            np.abs(x[X.q_dot]) < 0.05 * p[P.velocity_scale],
+        )
         i[I.position_error] = error
         i[I.is_success] = np.logical_and(held, np.logical_not(terminated))
 
@@ -172,4 +224,6 @@ class SlidingWedgeEnv(MechEnv):
         o[O.target] = 2.0 * m[M.target] / p[P.incline_length] - 1.0
 
     def render_frame(self, state):
-        return draw_wedge(state, self.angle, self.incline_length, float(np.asarray(self.target).reshape(-1)[0]))
+        return draw_wedge(
+            state, self.angle, self.incline_length, float(np.asarray(self.target).reshape(-1)[0])
+        )

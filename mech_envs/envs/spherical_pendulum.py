@@ -26,8 +26,18 @@ from mech_envs.systems.spherical_pendulum import (
 X = state_fields(SphericalPendulum)
 A = fields("tau_x", "tau_y", name="Action")
 U = fields(*SphericalPendulum.control_labels, name="Control")
-P = fields("dt", "substeps", "max_torque", "mass", "gravity", "stabilization", "length", "natural_rate", "constraint_tolerance",
-           name="Record")
+P = fields(
+    "dt",
+    "substeps",
+    "max_torque",
+    "mass",
+    "gravity",
+    "stabilization",
+    "length",
+    "natural_rate",
+    "constraint_tolerance",
+    name="Record",
+)
 M = fields(name="Memory")
 V = fields("energy", "angular_momentum_z", name="Invariants")
 T = fields("tilt", "rate", "action", name="Terms")
@@ -109,12 +119,28 @@ class SphericalPendulumEnv(MechEnv):
         Argument("length", 1.0, "rod length, m", validation.greater_than_zero),
         Argument("gravity", 9.81, "m/s²", validation.at_least_zero),
         Argument("max_torque", 2.0, "N·m per axis at ``|action| = 1``", validation.at_least_zero),
-        Argument("initial_rate", 0.5, "initial angular velocity scale, rad/s", validation.at_least_zero),
+        Argument(
+            "initial_rate", 0.5, "initial angular velocity scale, rad/s", validation.at_least_zero
+        ),
         Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
-        Argument("trail_length", 40, "bob positions drawn as the trail (rendering only)", validation.integer(0)),
+        Argument(
+            "trail_length",
+            40,
+            "bob positions drawn as the trail (rendering only)",
+            validation.integer(0),
+        ),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, booleans=("is_success",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        booleans=("is_success",),
+    )
 
     def setup(self, render_mode):
         system = SphericalPendulum(mass=self.mass, length=self.length, gravity=self.gravity)
@@ -122,8 +148,11 @@ class SphericalPendulumEnv(MechEnv):
         self.stabilization = system.stabilization
         self.natural_rate = float(np.sqrt(max(system.gravity, 1e-12) / system.length))
         b = self.observation_bound
-        self.observation_space = gym.spaces.Box(np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
-                                                np.array([1, 1, 1, b, b, b], dtype=np.float32), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(
+            np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
+            np.array([1, 1, 1, b, b, b], dtype=np.float32),
+            dtype=np.float32,
+        )
 
     def draw(self, rng):
         n = rng.normal(size=3)
@@ -143,12 +172,24 @@ class SphericalPendulumEnv(MechEnv):
     @staticmethod
     @formula
     def advance(x, u, p):
-        kernels._rk4_pendulum(x, u, p[P.mass], p[P.gravity], p[P.stabilization], p[P.length], p[P.dt], int(p[P.substeps]))
+        kernels._rk4_pendulum(
+            x,
+            u,
+            p[P.mass],
+            p[P.gravity],
+            p[P.stabilization],
+            p[P.length],
+            p[P.dt],
+            int(p[P.substeps]),
+        )
 
     @staticmethod
     @formula
     def numerically_bad(x, p):
-        off = np.abs(constraint_error(x[X.x], x[X.y], x[X.z], p[P.length])) > p[P.constraint_tolerance] * p[P.length]
+        off = (
+            np.abs(constraint_error(x[X.x], x[X.y], x[X.z], p[P.length]))
+            > p[P.constraint_tolerance] * p[P.length]
+        )
         return np.logical_or(np.logical_not(all_finite(x)), off)
 
     @staticmethod
@@ -163,8 +204,9 @@ class SphericalPendulumEnv(MechEnv):
     @staticmethod
     @formula
     def invariants(x, p, v):
-        v[V.energy], v[V.angular_momentum_z] = energies(x[X.x], x[X.y], x[X.z], x[X.vx], x[X.vy], x[X.vz], p[P.mass], p[P.gravity],
-                                                        p[P.length])
+        v[V.energy], v[V.angular_momentum_z] = energies(
+            x[X.x], x[X.y], x[X.z], x[X.vx], x[X.vy], x[X.vz], p[P.mass], p[P.gravity], p[P.length]
+        )
 
     @staticmethod
     @formula
@@ -173,14 +215,20 @@ class SphericalPendulumEnv(MechEnv):
         slow = np.sqrt((w1 * w1 + w2 * w2) + w3 * w3) < 0.5 * p[P.natural_rate]
         i[I.tilt] = psi
         i[I.constraint_error] = constraint_error(x[X.x], x[X.y], x[X.z], p[P.length])
-        i[I.is_success] = np.logical_and(np.logical_and(psi < 0.1, slow), np.logical_not(terminated))
+        i[I.is_success] = np.logical_and(
+            np.logical_and(psi < 0.1, slow), np.logical_not(terminated)
+        )
 
     @staticmethod
     @formula
     def observe(x, m, p, o):
         w1, w2, w3, _ = reading(x)
         o[O.nx], o[O.ny], o[O.nz] = x[X.x] / p[P.length], x[X.y] / p[P.length], x[X.z] / p[P.length]
-        o[O.wx], o[O.wy], o[O.wz] = w1 / p[P.natural_rate], w2 / p[P.natural_rate], w3 / p[P.natural_rate]
+        o[O.wx], o[O.wy], o[O.wz] = (
+            w1 / p[P.natural_rate],
+            w2 / p[P.natural_rate],
+            w3 / p[P.natural_rate],
+        )
 
     def render_frame(self, state):
         trail = self.trail_states()[:, :3] if self.trail_length else None

@@ -59,7 +59,14 @@ import numpy as np
 
 from mech_envs import fast as fast_path
 from mech_envs import formula as formula_module
-from mech_envs.envs.compiled import CompiledStep, Layout
+from mech_envs.envs.compiled import (
+    FIRST_TERM,
+    NUMERICAL_ERROR,
+    REWARD,
+    TERMINATED,
+    CompiledStep,
+    Layout,
+)
 from mech_envs.formula import all_finite, formula
 from mech_envs.integrators import rk4
 
@@ -76,7 +83,9 @@ def fields(*entries, name: str = "Fields"):
         widths.append(int(width))
     offsets = np.concatenate([[0], np.cumsum(widths)]).astype(int).tolist()
     cls = collections.namedtuple(name, names)
-    cls = type(name, (cls,), {"__slots__": (), "_widths": dict(zip(names, widths)), "_size": offsets[-1]})
+    cls = type(
+        name, (cls,), {"__slots__": (), "_widths": dict(zip(names, widths)), "_size": offsets[-1]}
+    )
     return cls(*offsets[:-1])
 
 
@@ -130,13 +139,32 @@ class TaskLayout:
         kinds = {name: bool for name in self.booleans} | {name: int for name in self.integers}
         info = [(name, self.invariants._widths[name], float) for name in self.invariants._fields]
         info += [(name + "_drift", 1, float) for name in self.invariants._fields]
-        info += [(name, self.info._widths[name], kinds.get(name, float)) for name in self.info._fields]
-        return Layout(memory=self.memory._fields, start=tuple(self.invariants._widths.items()), terms=self.terms._fields,
-                      info=info, observation_dim=self.observation._size)
+        info += [
+            (name, self.info._widths[name], kinds.get(name, float)) for name in self.info._fields
+        ]
+        return Layout(
+            memory=self.memory._fields,
+            start=tuple(self.invariants._widths.items()),
+            terms=self.terms._fields,
+            info=info,
+            observation_dim=self.observation._size,
+        )
 
 
-FORMULAS = ("control", "advance", "rates", "numerically_bad", "remember", "reward", "terminal", "invariants", "info", "observe",
-            "begin", "initial_state")
+FORMULAS = (
+    "control",
+    "advance",
+    "rates",
+    "numerically_bad",
+    "remember",
+    "reward",
+    "terminal",
+    "invariants",
+    "info",
+    "observe",
+    "begin",
+    "initial_state",
+)
 OPTIONAL = ("advance", "rates", "initial_state")  # advance or rates: a task needs one of the two
 
 
@@ -171,7 +199,11 @@ def pack_record(env) -> np.ndarray:
     space, record = env.observation_space, env.layout.record
     values = [getattr(env, name) for name in record._fields]
     if len(values) != record._size:  # vector entries: each value as its width of numbers
-        values = [v for name, value in zip(record._fields, values) for v in np.broadcast_to(value, (record._widths[name],)).tolist()]
+        values = [
+            v
+            for name, value in zip(record._fields, values)
+            for v in np.broadcast_to(value, (record._widths[name],)).tolist()
+        ]
     return np.array(values + space.low.tolist() + space.high.tolist(), dtype=np.float64)
 
 
@@ -195,6 +227,7 @@ def reference_step(env, integrate=None) -> CompiledStep:
     rows = _Rows(layout)
     system, dt, substeps = env.system, env.dt, env.substeps
     if integrate is None and f.advance is None:  # RK4 of the task's rates formula, on columns
+
         def integrate(states, controls, p):
             def derivative(x, u):
                 dx = np.empty_like(x)
@@ -203,8 +236,10 @@ def reference_step(env, integrate=None) -> CompiledStep:
 
             return rk4(derivative, np.array(states.T), np.array(controls.T), dt, substeps).T
     elif integrate is None:
+
         def integrate(states, controls, p):
             return system.integrate(states, controls, dt, substeps)
+
     control_dim = system.control_dim
 
     def report(x, m, start, terminated, p, out):
@@ -212,7 +247,7 @@ def reference_step(env, integrate=None) -> CompiledStep:
         f.invariants(x, p, v)
         for k, (name, width) in enumerate(layout.invariants._widths.items()):
             i = getattr(layout.invariants, name)
-            now, then = v[i:i + width], start[i:i + width]
+            now, then = v[i : i + width], start[i : i + width]
             if width == 1:
                 change, size = np.abs(now[0] - then[0]), np.abs(then[0])
             else:
@@ -222,7 +257,12 @@ def reference_step(env, integrate=None) -> CompiledStep:
         o = out[rows.observation]
         f.observe(x, m, p, o)
         d = layout.observation._size
-        np.clip(o, p[rows.bounds:rows.bounds + d, None], p[rows.bounds + d:rows.bounds + 2 * d, None], out=o)
+        np.clip(
+            o,
+            p[rows.bounds : rows.bounds + d, None],
+            p[rows.bounds + d : rows.bounds + 2 * d, None],
+            out=o,
+        )
 
     def step(states, memory, start, actions, p, out):
         finite = np.isfinite(actions).all(axis=1)
@@ -244,9 +284,9 @@ def reference_step(env, integrate=None) -> CompiledStep:
         total = terms[0] if terms.shape[0] else np.zeros(states.shape[0])
         for j in range(1, terms.shape[0]):
             total = total + terms[j]
-        out[0] = np.where(bad, 0.0, total)
+        out[REWARD] = np.where(bad, 0.0, total)
         terminated = np.logical_or(bad, f.terminal(x, m, p))
-        out[1], out[2] = terminated, bad
+        out[TERMINATED], out[NUMERICAL_ERROR] = terminated, bad
         report(x, m, start.T, terminated, p, out)
         states[:] = x.T
         memory[:] = m.T
@@ -259,19 +299,33 @@ def reference_step(env, integrate=None) -> CompiledStep:
         s = np.empty((layout.invariants._size, states.shape[0]))
         f.invariants(x, p, s)
         start[:] = s.T
-        out[:rows.invariants.start] = 0.0
+        out[: rows.invariants.start] = 0.0
         report(x, m, s, np.zeros(states.shape[0], dtype=bool), p, out)
 
     def report_rows(states, memory, start, p, out):
-        out[:rows.invariants.start] = 0.0
-        report(np.array(states.T), np.array(memory.T), np.array(start.T), np.zeros(states.shape[0], dtype=bool), p, out)
+        out[: rows.invariants.start] = 0.0
+        report(
+            np.array(states.T),
+            np.array(memory.T),
+            np.array(start.T),
+            np.zeros(states.shape[0], dtype=bool),
+            p,
+            out,
+        )
 
     def build(draws, p):
         x = np.empty((layout.state._size, draws.shape[0]))
         f.initial_state(draws.T, p, x)
         return np.ascontiguousarray(x.T)
 
-    return CompiledStep(step, begin, pack_record(env), f.output_layout, build if f.initial_state is not None else None, report_rows)
+    return CompiledStep(
+        step,
+        begin,
+        pack_record(env),
+        f.output_layout,
+        build if f.initial_state is not None else None,
+        report_rows,
+    )
 
 
 # ----- the compiled driver (numba) ---------------------------------------------------------------
@@ -307,8 +361,12 @@ def _compile(f, env):
             kernels[0](states, memory, start, np.zeros((1, env.action_dim)), record, out)
     except fast_path.numba.core.errors.NumbaError as error:
         reason = " ".join(str(error).split())[:300]
-        warnings.warn(f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}: {reason}); it runs on the "
-                      f"numpy reference driver", RuntimeWarning, stacklevel=4)
+        warnings.warn(
+            f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}: {reason}); it runs on the "
+            f"numpy reference driver",
+            RuntimeWarning,
+            stacklevel=4,
+        )
         return ()
     return kernels
 
@@ -317,12 +375,28 @@ def _kernels(f, layout, control_dim, cache_key):
     """The generic per-row driver with ``f``'s formulas inlined (closures: numba keys the disk cache
     on their cells, ``cache_key`` among them, see :func:`mech_envs.fast.stamp`)."""
     rows = _Rows(layout)
-    terms, invariants, drifts, info, observation = rows.terms, rows.invariants, rows.drifts, rows.info, rows.observation
+    terms, invariants, drifts, info, observation = (
+        rows.terms,
+        rows.invariants,
+        rows.drifts,
+        rows.info,
+        rows.observation,
+    )
     bounds, width = rows.bounds, layout.observation._size
-    inv_index = np.array([getattr(layout.invariants, n) for n in layout.invariants._fields], dtype=np.int64)
-    inv_width = np.array([layout.invariants._widths[n] for n in layout.invariants._fields], dtype=np.int64)
+    inv_index = np.array(
+        [getattr(layout.invariants, n) for n in layout.invariants._fields], dtype=np.int64
+    )
+    inv_width = np.array(
+        [layout.invariants._widths[n] for n in layout.invariants._fields], dtype=np.int64
+    )
     control, numerically_bad, remember, reward = f.control, f.numerically_bad, f.remember, f.reward
-    terminal, task_invariants, task_info, observe, task_begin = f.terminal, f.invariants, f.info, f.observe, f.begin
+    terminal, task_invariants, task_info, observe, task_begin = (
+        f.terminal,
+        f.invariants,
+        f.info,
+        f.observe,
+        f.begin,
+    )
     initial_state = f.initial_state
     advance = f.advance if f.advance is not None else _rk4_of(f.rates, layout)
     state_dim, first_term, last_term = layout.state._size, terms.start, terms.stop
@@ -361,7 +435,9 @@ def _kernels(f, layout, control_dim, cache_key):
         if bad_actions:
             return bad_actions
         a = np.empty((actions.shape[1], count))
-        x = np.empty((state_dim, count))  # columns for the RK4 kernel; ``states`` keeps the step's start
+        x = np.empty(
+            (state_dim, count)
+        )  # columns for the RK4 kernel; ``states`` keeps the step's start
         u = np.empty((control_dim, count))
         for r in range(count):
             for j in range(actions.shape[1]):
@@ -383,7 +459,7 @@ def _kernels(f, layout, control_dim, cache_key):
             for j in range(first_term + 1, last_term):
                 total = total + o[j]
             terminated = bad or terminal(xr, mr, p)
-            o[0], o[1], o[2] = 0.0 if bad else total, terminated, bad
+            o[REWARD], o[TERMINATED], o[NUMERICAL_ERROR] = 0.0 if bad else total, terminated, bad
             report(xr, mr, start[r], terminated, p, o)
             for j in range(state_dim):
                 states[r, j] = xr[j]
@@ -415,7 +491,12 @@ def _kernels(f, layout, control_dim, cache_key):
         return states
 
     njit = fast_path.njit
-    return njit(step), njit(begin), (njit(build) if initial_state is not None else None), njit(report_rows)
+    return (
+        njit(step),
+        njit(begin),
+        (njit(build) if initial_state is not None else None),
+        njit(report_rows),
+    )
 
 
 def _rk4_of(rates, layout):
@@ -457,7 +538,9 @@ def _rk4_of(rates, layout):
     # The driver's kernels hold this formula in their closure, and numba keys their disk cache on a
     # pickle of it; named as a global of this module, it pickles by reference, not with the
     # kernel above (whose pickle carries a fresh uuid in every process).
-    name = "_advance_" + "".join(c if c.isalnum() else "_" for c in f"{rates.__module__}_{rates.__qualname__}")
+    name = "_advance_" + "".join(
+        c if c.isalnum() else "_" for c in f"{rates.__module__}_{rates.__qualname__}"
+    )
     advance.__module__, advance.__name__, advance.__qualname__ = __name__, name, name
     globals()[name] = formula(advance)
     return advance
@@ -468,10 +551,12 @@ class _Rows:
     the observation bounds start in the parameter record."""
 
     def __init__(self, layout: TaskLayout):
-        first = 3 + layout.terms._size
-        self.terms = slice(3, first)
+        first = FIRST_TERM + layout.terms._size
+        self.terms = slice(FIRST_TERM, first)
         self.invariants = slice(first, first + layout.invariants._size)
-        self.drifts = self.invariants.stop  # + the invariant's position (one drift each, whatever its width)
+        self.drifts = (
+            self.invariants.stop
+        )  # + the invariant's position (one drift each, whatever its width)
         info_start = self.drifts + len(layout.invariants._fields)
         self.info = slice(info_start, info_start + layout.info._size)
         self.observation = slice(self.info.stop, self.info.stop + layout.observation._size)
@@ -484,23 +569,33 @@ class _Formulas:
     def __init__(self, cls):
         functions = []
         for name in FORMULAS:
-            raw = next((klass.__dict__[name] for klass in cls.__mro__ if name in klass.__dict__), None)
-            if raw is None or getattr(raw, "__qualname__", "").startswith("MechEnv."):  # not a formula: the default
+            raw = next(
+                (klass.__dict__[name] for klass in cls.__mro__ if name in klass.__dict__), None
+            )
+            if raw is None or getattr(raw, "__qualname__", "").startswith(
+                "MechEnv."
+            ):  # not a formula: the default
                 raw = Formulas.__dict__.get(name)
             if name in OPTIONAL and raw is None:
                 functions.append(None)
                 setattr(self, name, None)
                 continue
             if not isinstance(raw, staticmethod):
-                raise TypeError(f"{cls.__name__}.{name} must be a static method (a formula), got {raw!r}")
+                raise TypeError(
+                    f"{cls.__name__}.{name} must be a static method (a formula), got {raw!r}"
+                )
             function = raw.__func__
             functions.append(function)
             setattr(self, name, function)
         if self.advance is None and self.rates is None:
-            raise TypeError(f"{cls.__name__} needs an advance formula (its system's compiled RK4) or a rates formula (x' = f(x, u))")
+            raise TypeError(
+                f"{cls.__name__} needs an advance formula (its system's compiled RK4) or a rates formula (x' = f(x, u))"
+            )
         self.functions = tuple(functions)
         self.output_layout = cls.layout.output_layout()
-        self.kernels = None  # the compiled driver's (step, begin, build), () where they do not compile
+        self.kernels = (
+            None  # the compiled driver's (step, begin, build), () where they do not compile
+        )
 
 
 def _formulas(cls) -> _Formulas:
@@ -522,7 +617,11 @@ def source_modules(f) -> set:
     """Every module the kernels of ``f``'s formulas compile in: the formulas' modules, the modules of
     the functions and kernels they call (transitively, and of the mech_envs modules they name), this
     driver and the shims."""
-    modules, seen, todo = {sys.modules[__name__], formula_module}, set(), [fn for fn in f.functions if fn is not None]
+    modules, seen, todo = (
+        {sys.modules[__name__], formula_module},
+        set(),
+        [fn for fn in f.functions if fn is not None],
+    )
     while todo:
         function = todo.pop()
         function = getattr(function, "py_func", function)

@@ -11,18 +11,24 @@ import numpy as np
 
 from mech_envs import validation
 from mech_envs.envs import gravitation_common as common
-from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, TAU, V, X, EarthMoonTask, frame
+from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, TAU, EarthMoonTask, V, X, frame
 from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record
 from mech_envs.formula import formula, get3, norm3, put3
 from mech_envs.render.gravitation import draw_synodic
 from mech_envs.systems.gravitation_formulas import inertial_coordinates, primaries_on_circle
 
-P = fields(*EARTH_MOON_RECORD, "radius", "fuel_weight", "position_noise", "velocity_noise", name="Record")
-M = fields("delta_v", "distance_from_l1", "collided", "worst_distance", name="Memory")
+P = fields(
+    *EARTH_MOON_RECORD, "radius", "fuel_weight", "position_noise", "velocity_noise", name="Record"
+)
+# the episode's Δv and worst distance, and the task's reading of the current state (reading): kept so
+# that the reward, terminal, info and observe formulas read it rather than computing it again
+M = fields("delta_v", "distance_from_l1", "collided", "worst_distance", "dx", "dy", "dz", "dvx", "dvy", "dvz", name="Memory")
 T = fields("held", "fuel", name="Terms")
 I = fields("distance_from_l1", "delta_v", "collided", "is_success", name="Info")  # noqa: E741
 O = fields(("position", 3), ("velocity", 3), name="Observation")
-D = fields("phase", ("position_noise", 3), ("velocity_noise", 3), name="Draws")  # uniform draws in [0, 1)
+D = fields(
+    "phase", ("position_noise", 3), ("velocity_noise", 3), name="Draws"
+)  # uniform draws in [0, 1)
 
 
 @formula
@@ -34,8 +40,9 @@ def offset(x, p):
 
 @formula
 def reading(x, m, p):
-    """The task's reading of a state into the memory: the distance from L1 and the collision test."""
-    dx, dy, dz, _, _, _ = offset(x, p)
+    """The task's reading of a state into the memory: the offset from L1, its distance, the collision test."""
+    dx, dy, dz, dvx, dvy, dvz = offset(x, p)
+    m[M.dx], m[M.dy], m[M.dz], m[M.dvx], m[M.dvy], m[M.dvz] = dx, dy, dz, dvx, dvy, dvz
     m[M.distance_from_l1] = norm3(dx, dy, dz)
     m[M.collided] = common.collided(x, p)
 
@@ -114,21 +121,57 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
     """
 
     arguments = (
-        Argument("masses", common.DEFAULT_MASSES, "Earth, Moon, craft (units of m1 + m2)", common.check_masses, "(1 - 0.01215, 0.01215, 0)"),
+        Argument(
+            "masses",
+            common.DEFAULT_MASSES,
+            "Earth, Moon, craft (units of m1 + m2)",
+            common.check_masses,
+            "(1 - 0.01215, 0.01215, 0)",
+        ),
         Argument("gravitational_constant", 1.0, "G in these units", validation.greater_than_zero),
-        Argument("radius", 0.01, "allowed distance from L1 (3844 km)", validation.within(1e-6, 0.1)),
-        Argument("max_thrust", 0.03, "n² · separation (8.2·10⁻⁵ m/s²) at ``|action| >= 1``", validation.at_least_zero),
-        Argument("position_noise", 1e-3, "initial offset range per axis, at most ``radius`` (384 km)", validation.within(0.0, 0.1)),
-        Argument("velocity_noise", 1e-3, "initial velocity offset range per axis, n · separation (1.0 m/s)", validation.at_least_zero),
-        Argument("fuel_weight", 0.25, "reward per unit thrust fraction", validation.within(0.0, 0.5)),
+        Argument(
+            "radius", 0.01, "allowed distance from L1 (3844 km)", validation.within(1e-6, 0.1)
+        ),
+        Argument(
+            "max_thrust",
+            0.03,
+            "n² · separation (8.2·10⁻⁵ m/s²) at ``|action| >= 1``",
+            validation.at_least_zero,
+        ),
+        Argument(
+            "position_noise",
+            1e-3,
+            "initial offset range per axis, at most ``radius`` (384 km)",
+            validation.within(0.0, 0.1),
+        ),
+        Argument(
+            "velocity_noise",
+            1e-3,
+            "initial velocity offset range per axis, n · separation (1.0 m/s)",
+            validation.at_least_zero,
+        ),
+        Argument(
+            "fuel_weight", 0.25, "reward per unit thrust fraction", validation.within(0.0, 0.5)
+        ),
         Argument("dt", 0.05, "control period (≈ 5.2 h)", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D,
-                        booleans=("collided", "is_success"))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("collided", "is_success"),
+    )
 
     def setup(self, render_mode):
-        self.position_noise = validation.in_range("position_noise", self.position_noise, 0.0, self.radius)
+        self.position_noise = validation.in_range(
+            "position_noise", self.position_noise, 0.0, self.radius
+        )
         self.start_earth_moon(render_mode)
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (O._size,), dtype=np.float32)
@@ -140,7 +183,9 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
 
     def offset(self, state: np.ndarray) -> np.ndarray:
         """The craft's co-rotating position and velocity relative to L1 (..., 6), physical units."""
-        return np.stack(np.broadcast_arrays(*offset(np.moveaxis(state, -1, 0), pack_record(self))), axis=-1)
+        return np.stack(
+            np.broadcast_arrays(*offset(np.moveaxis(state, -1, 0), pack_record(self))), axis=-1
+        )
 
     def distance(self, state: np.ndarray) -> np.ndarray:
         """The craft's distance from L1."""
@@ -174,23 +219,33 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
     @staticmethod
     @formula
     def info(x, m, terminated, p, i):
-        i[I.distance_from_l1], i[I.delta_v], i[I.collided] = m[M.distance_from_l1], m[M.delta_v], m[M.collided]
-        i[I.is_success] = np.logical_and(m[M.worst_distance] <= p[P.radius], np.logical_not(terminated))
+        i[I.distance_from_l1], i[I.delta_v], i[I.collided] = (
+            m[M.distance_from_l1],
+            m[M.delta_v],
+            m[M.collided],
+        )
+        i[I.is_success] = np.logical_and(
+            m[M.worst_distance] <= p[P.radius], np.logical_not(terminated)
+        )
 
     @staticmethod
     @formula
     def observe(x, m, p, o):
-        dx, dy, dz, dvx, dvy, dvz = offset(x, p)
         radius, scale = p[P.radius], p[P.radius] * p[P.mean_motion]
-        put3(o, O.position, dx / radius, dy / radius, dz / radius)
-        put3(o, O.velocity, dvx / scale, dvy / scale, dvz / scale)
+        put3(o, O.position, m[M.dx] / radius, m[M.dy] / radius, m[M.dz] / radius)
+        put3(o, O.velocity, m[M.dvx] / scale, m[M.dvy] / scale, m[M.dvz] / scale)
 
     @staticmethod
     @formula
     def initial_state(d, p, x):
         # the primaries on their circle at a uniform phase, the craft at L1 co-rotating plus uniform offsets
         r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
-            0.0 + (TAU - 0.0) * d[D.phase], p[P.earth_mass], p[P.moon_mass], p[P.gravitational_constant], 1.0)
+            0.0 + (TAU - 0.0) * d[D.phase],
+            p[P.earth_mass],
+            p[P.moon_mass],
+            p[P.gravitational_constant],
+            1.0,
+        )
         put3(x, X.x1, r1x, r1y, r1z)
         put3(x, X.x2, r2x, r2y, r2z)
         put3(x, X.vx1, v1x, v1y, v1z)
@@ -198,14 +253,23 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
         r, w, n = p[P.position_noise], p[P.velocity_noise], p[P.mean_motion]
         ux, uy, uz = get3(d, D.position_noise)
         wx, wy, wz = get3(d, D.velocity_noise)
-        rx, ry, rz, vx, vy, vz = inertial_coordinates(frame(x, p), p[P.l1_x] + noise(ux, r), 0.0 + noise(uy, r), 0.0 + noise(uz, r),
-                                                      0.0 + n * noise(wx, w), 0.0 + n * noise(wy, w), 0.0 + n * noise(wz, w))
+        rx, ry, rz, vx, vy, vz = inertial_coordinates(
+            frame(x, p),
+            p[P.l1_x] + noise(ux, r),
+            0.0 + noise(uy, r),
+            0.0 + noise(uz, r),
+            0.0 + n * noise(wx, w),
+            0.0 + n * noise(wy, w),
+            0.0 + n * noise(wz, w),
+        )
         put3(x, X.x3, rx, ry, rz)
         put3(x, X.vx3, vx, vy, vz)
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], [1 - self.mu, 0.0, 0.0]])
-        return draw_synodic(primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], self.trail())
+        return draw_synodic(
+            primaries, self.l1, self.radius, self.system.to_synodic(state)[:3], self.trail()
+        )
 
 
 common.with_any_masses(ThreeBodyStationKeepingEnv)

@@ -11,18 +11,63 @@ import numpy as np
 
 from mech_envs import validation
 from mech_envs.envs import gravitation_common as common
-from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, V, X, EarthMoonTask
+from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, EarthMoonTask, V, X
 from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record
 from mech_envs.formula import formula, norm3, put3, where
 from mech_envs.render.gravitation import draw_synodic
 from mech_envs.systems.gravitation import collinear_lagrange_points
-from mech_envs.systems.gravitation_formulas import position, primaries_on_circle, velocity
+from mech_envs.systems.gravitation_formulas import (
+    jacobi_integral,
+    position,
+    primaries_on_circle,
+    synodic_coordinates,
+    velocity,
+)
 
-P = fields(*EARTH_MOON_RECORD, "shaping_scale", "jacobi_scale", "jacobi_target", "fuel_weight", "capture_reward", "failure_penalty",
-           "capture_radius", "escape_distance", "hold_steps", "jacobi_l1", "start_radius", name="Record")
-M = fields("delta_v", "distance_from_moon", "moon_energy", "collided", "escaped", "held", name="Memory")
+P = fields(
+    *EARTH_MOON_RECORD,
+    "shaping_scale",
+    "jacobi_scale",
+    "jacobi_target",
+    "fuel_weight",
+    "capture_reward",
+    "failure_penalty",
+    "capture_radius",
+    "escape_distance",
+    "hold_steps",
+    "jacobi_l1",
+    "start_radius",
+    name="Record",
+)
+# the episode's Δv and hold count, and the task's reading of the current state (reading): kept so that
+# the reward, terminal, info and observe formulas read it rather than computing it again
+M = fields(
+    "delta_v",
+    "distance_from_moon",
+    "moon_energy",
+    "collided",
+    "escaped",
+    "held",
+    "jacobi_constant",
+    "sx",
+    "sy",
+    "sz",
+    "svx",
+    "svy",
+    "svz",
+    name="Memory",
+)
 T = fields("shaping", "fuel", "terminal", name="Terms")
-I = fields("distance_from_moon", "moon_energy", "captured_steps", "delta_v", "collided", "escaped", "is_success", name="Info")  # noqa: E741
+I = fields(
+    "distance_from_moon",
+    "moon_energy",
+    "captured_steps",
+    "delta_v",
+    "collided",
+    "escaped",
+    "is_success",
+    name="Info",
+)  # noqa: E741
 O = fields(("position", 3), ("velocity", 3), "jacobi_constant", "moon_energy", name="Observation")
 D = fields("phase", "angle", name="Draws")
 
@@ -45,9 +90,8 @@ def moon_relative(x, p):
 
 
 @formula
-def escaped(x, p):
-    """More than ``escape_distance`` from the primaries' barycentre."""
-    f = common.frame(x, p)
+def escaped(x, f, p):
+    """More than ``escape_distance`` from the primaries' barycentre (the origin of the frame ``f``)."""
     cx, cy, cz = position(x, common.CRAFT)
     return norm3(cx - f.ox, cy - f.oy, cz - f.oz) > p[P.escape_distance]
 
@@ -61,15 +105,21 @@ def is_capture(distance, energy, p):
 @formula
 def potential(distance, jacobi, p):
     """``Φ = -shaping_scale · min(d_Moon, 2) - jacobi_scale · max(C - C*, 0)``."""
-    return -p[P.shaping_scale] * np.minimum(distance, 2.0) - p[P.jacobi_scale] * np.maximum(jacobi - p[P.jacobi_target], 0.0)
+    return -p[P.shaping_scale] * np.minimum(distance, 2.0) - p[P.jacobi_scale] * np.maximum(
+        jacobi - p[P.jacobi_target], 0.0
+    )
 
 
 @formula
 def reading(x, m, p):
     """The task's reading of a state into the memory: distance and two-body energy about the Moon,
-    the collision and escape tests."""
+    the collision and escape tests, the Jacobi constant and the co-rotating position and velocity."""
+    f = common.frame(x, p)
     m[M.distance_from_moon], m[M.moon_energy] = moon_relative(x, p)
-    m[M.collided], m[M.escaped] = common.collided(x, p), escaped(x, p)
+    m[M.collided], m[M.escaped] = common.collided(x, p), escaped(x, f, p)
+    m[M.jacobi_constant] = jacobi_integral(x, f, p[P.gm_earth], p[P.gm_moon])
+    sx, sy, sz, svx, svy, svz = synodic_coordinates(x, common.CRAFT, 3, f)
+    m[M.sx], m[M.sy], m[M.sz], m[M.svx], m[M.svy], m[M.svz] = sx, sy, sz, svx, svy, svz
 
 
 class ThreeBodyTransferEnv(EarthMoonTask):
@@ -153,23 +203,78 @@ class ThreeBodyTransferEnv(EarthMoonTask):
 
     escape_distance = 3.0
     arguments = (
-        Argument("masses", common.DEFAULT_MASSES, "Earth, Moon, craft (units of m1 + m2)", common.check_masses, "(1 - 0.01215, 0.01215, 0)"),
+        Argument(
+            "masses",
+            common.DEFAULT_MASSES,
+            "Earth, Moon, craft (units of m1 + m2)",
+            common.check_masses,
+            "(1 - 0.01215, 0.01215, 0)",
+        ),
         Argument("gravitational_constant", 1.0, "G in these units", validation.greater_than_zero),
-        Argument("start_radius", 0.25, "radius of the initial circular Earth orbit (separation units)", validation.within(0.02, 0.6)),
-        Argument("capture_radius", 0.1, "distance from the Moon that counts as arrived (38,440 km)", validation.within(0.005, 0.5)),
-        Argument("hold_steps", 100, "consecutive captured steps for success (2 time units ≈ 8.7 days)", validation.integer(1)),
-        Argument("max_thrust", 0.1, "n² · separation at ``|action| >= 1``", validation.at_least_zero),
-        Argument("shaping_scale", 10.0, "weight of the distance to the Moon in Φ", validation.at_least_zero),
-        Argument("jacobi_scale", 5.0, "weight of the Jacobi constant's excess over ``jacobi_target`` in Φ", validation.at_least_zero),
-        Argument("jacobi_target", None, "C* in Φ; None: halfway between C(L1) and C(L2)", check_jacobi_target),
-        Argument("fuel_weight", 1.0, "reward per unit Δv (n · separation = 1.023 km/s)", validation.at_least_zero),
+        Argument(
+            "start_radius",
+            0.25,
+            "radius of the initial circular Earth orbit (separation units)",
+            validation.within(0.02, 0.6),
+        ),
+        Argument(
+            "capture_radius",
+            0.1,
+            "distance from the Moon that counts as arrived (38,440 km)",
+            validation.within(0.005, 0.5),
+        ),
+        Argument(
+            "hold_steps",
+            100,
+            "consecutive captured steps for success (2 time units ≈ 8.7 days)",
+            validation.integer(1),
+        ),
+        Argument(
+            "max_thrust", 0.1, "n² · separation at ``|action| >= 1``", validation.at_least_zero
+        ),
+        Argument(
+            "shaping_scale",
+            10.0,
+            "weight of the distance to the Moon in Φ",
+            validation.at_least_zero,
+        ),
+        Argument(
+            "jacobi_scale",
+            5.0,
+            "weight of the Jacobi constant's excess over ``jacobi_target`` in Φ",
+            validation.at_least_zero,
+        ),
+        Argument(
+            "jacobi_target",
+            None,
+            "C* in Φ; None: halfway between C(L1) and C(L2)",
+            check_jacobi_target,
+        ),
+        Argument(
+            "fuel_weight",
+            1.0,
+            "reward per unit Δv (n · separation = 1.023 km/s)",
+            validation.at_least_zero,
+        ),
         Argument("capture_reward", 0.1, "reward per captured step", validation.at_least_zero),
-        Argument("failure_penalty", 25.0, "penalty of a collision or an escape", validation.at_least_zero),
+        Argument(
+            "failure_penalty", 25.0, "penalty of a collision or an escape", validation.at_least_zero
+        ),
         Argument("dt", 0.02, "control period (≈ 2.1 h)", validation.greater_than_zero),
         Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
     )
-    layout = TaskLayout(state=X, record=P, memory=M, invariants=V, terms=T, info=I, observation=O, draws=D,
-                        booleans=("collided", "escaped", "is_success"), integers=("captured_steps",))
+    layout = TaskLayout(
+        state=X,
+        record=P,
+        memory=M,
+        invariants=V,
+        terms=T,
+        info=I,
+        observation=O,
+        draws=D,
+        booleans=("collided", "escaped", "is_success"),
+        integers=("captured_steps",),
+    )
 
     def setup(self, render_mode):
         self.start_earth_moon(render_mode)
@@ -187,7 +292,11 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     # ----- numpy readings of states (..., 18), from the formulas ---------------------------------
     def jacobi_at_rest(self, point: np.ndarray) -> float:
         """Jacobi constant of a craft at rest at a co-rotating point (``2Ω``)."""
-        return self.system.jacobi_constant(self.system.from_synodic(self.primaries_state(0.0), np.concatenate([point, np.zeros(3)])))
+        return self.system.jacobi_constant(
+            self.system.from_synodic(
+                self.primaries_state(0.0), np.concatenate([point, np.zeros(3)])
+            )
+        )
 
     def moon_relative(self, state: np.ndarray):
         """The craft's distance from the Moon and its two-body energy about it."""
@@ -200,7 +309,9 @@ class ThreeBodyTransferEnv(EarthMoonTask):
 
     def potential(self, state: np.ndarray) -> np.ndarray:
         """The shaping potential Φ of state(s)."""
-        return np.asarray(potential(self.moon_relative(state)[0], self.jacobi_constant(state), pack_record(self)))
+        return np.asarray(
+            potential(self.moon_relative(state)[0], self.jacobi_constant(state), pack_record(self))
+        )
 
     # ----- the formulas (control, advance, numerically_bad, invariants: EarthMoonTask's) -----------
     @staticmethod
@@ -214,13 +325,15 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     def remember(x0, x, a, m, p):
         m[M.delta_v] = common.spent(m[M.delta_v], a, p[P.max_thrust], p[P.dt])
         reading(x, m, p)
-        m[M.held] = where(is_capture(m[M.distance_from_moon], m[M.moon_energy], p), m[M.held] + 1.0, 0.0)
+        m[M.held] = where(
+            is_capture(m[M.distance_from_moon], m[M.moon_energy], p), m[M.held] + 1.0, 0.0
+        )
 
     @staticmethod
     @formula
     def reward(x0, x, a, m, p, terms):
         before = potential(moon_relative(x0, p)[0], common.jacobi(x0, p), p)
-        terms[T.shaping] = potential(m[M.distance_from_moon], common.jacobi(x, p), p) - before
+        terms[T.shaping] = potential(m[M.distance_from_moon], m[M.jacobi_constant], p) - before
         terms[T.fuel] = -p[P.fuel_weight] * p[P.max_thrust] * common.thrust_fraction(a) * p[P.dt]
         failed = np.logical_or(m[M.collided] != 0.0, m[M.escaped] != 0.0)
         captured = is_capture(m[M.distance_from_moon], m[M.moon_energy], p)
@@ -235,17 +348,20 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     @staticmethod
     @formula
     def info(x, m, terminated, p, i):
-        i[I.distance_from_moon], i[I.moon_energy], i[I.captured_steps] = m[M.distance_from_moon], m[M.moon_energy], m[M.held]
+        i[I.distance_from_moon], i[I.moon_energy], i[I.captured_steps] = (
+            m[M.distance_from_moon],
+            m[M.moon_energy],
+            m[M.held],
+        )
         i[I.delta_v], i[I.collided], i[I.escaped] = m[M.delta_v], m[M.collided], m[M.escaped]
         i[I.is_success] = m[M.held] >= p[P.hold_steps]
 
     @staticmethod
     @formula
     def observe(x, m, p, o):
-        sx, sy, sz, svx, svy, svz = common.synodic_craft(x, p)
-        put3(o, O.position, sx, sy, sz)
-        put3(o, O.velocity, svx, svy, svz)
-        o[O.jacobi_constant] = common.jacobi(x, p) - p[P.jacobi_l1]
+        put3(o, O.position, m[M.sx], m[M.sy], m[M.sz])
+        put3(o, O.velocity, m[M.svx], m[M.svy], m[M.svz])
+        o[O.jacobi_constant] = m[M.jacobi_constant] - p[P.jacobi_l1]
         o[O.moon_energy] = m[M.moon_energy] / (p[P.gm_moon] / p[P.capture_radius])
 
     @staticmethod
@@ -253,7 +369,8 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     def initial_state(d, p, x):
         # the primaries on their circle at the drawn phase, the craft on a prograde circular Earth orbit
         r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
-            d[D.phase], p[P.earth_mass], p[P.moon_mass], p[P.gravitational_constant], 1.0)
+            d[D.phase], p[P.earth_mass], p[P.moon_mass], p[P.gravitational_constant], 1.0
+        )
         put3(x, X.x1, r1x, r1y, r1z)
         put3(x, X.x2, r2x, r2y, r2z)
         put3(x, X.vx1, v1x, v1y, v1z)
@@ -265,7 +382,13 @@ class ThreeBodyTransferEnv(EarthMoonTask):
 
     def render_frame(self, state):
         primaries = np.array([[-self.mu, 0.0, 0.0], self.moon])
-        return draw_synodic(primaries, self.moon, self.capture_radius, self.system.to_synodic(state)[:3], self.trail())
+        return draw_synodic(
+            primaries,
+            self.moon,
+            self.capture_radius,
+            self.system.to_synodic(state)[:3],
+            self.trail(),
+        )
 
 
 common.with_any_masses(ThreeBodyTransferEnv)

@@ -15,7 +15,13 @@ Color = tuple[int, int, int]
 class Canvas:
     """An ``(height, width, 3) uint8`` image with y pointing up and an affine world-to-pixel map."""
 
-    def __init__(self, width: int = 400, height: int = 400, extent: float = 1.0, background: Color = (250, 250, 247)):
+    def __init__(
+        self,
+        width: int = 400,
+        height: int = 400,
+        extent: float = 1.0,
+        background: Color = (250, 250, 247),
+    ):
         self.width, self.height = int(width), int(height)
         self.scale = 0.5 * min(self.width, self.height) / extent  # pixels per world unit
         self.image = np.empty((self.height, self.width, 3), dtype=np.uint8)
@@ -26,7 +32,13 @@ class Canvas:
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """World (x, y), origin at the centre, y up -> pixel (column, row)."""
         xy = np.asarray(xy, dtype=float)
-        return np.stack([0.5 * self.width + self.scale * xy[..., 0], 0.5 * self.height - self.scale * xy[..., 1]], axis=-1)
+        return np.stack(
+            [
+                0.5 * self.width + self.scale * xy[..., 0],
+                0.5 * self.height - self.scale * xy[..., 1],
+            ],
+            axis=-1,
+        )
 
     def polygon(self, xy: np.ndarray, color: Color) -> None:
         """Fill a convex polygon given by world vertices (k, 2) in either winding order."""
@@ -83,7 +95,9 @@ def view_basis(azimuth: float = AZIMUTH, elevation: float = ELEVATION) -> np.nda
     return np.array([[-sa, ca, 0.0], [-se * ca, -se * sa, ce], [ce * ca, ce * sa, se]])
 
 
-def project(points: np.ndarray, azimuth: float = AZIMUTH, elevation: float = ELEVATION) -> tuple[np.ndarray, np.ndarray]:
+def project(
+    points: np.ndarray, azimuth: float = AZIMUTH, elevation: float = ELEVATION
+) -> tuple[np.ndarray, np.ndarray]:
     """Orthographic view of inertial points (..., 3): screen (x, y) and depth (larger = nearer)."""
     right, up, toward_viewer = view_basis(azimuth, elevation)
     return np.stack([points @ right, points @ up], axis=-1), points @ toward_viewer
@@ -96,7 +110,9 @@ class Window:
         try:
             import pygame
         except ImportError as err:  # pragma: no cover - depends on the installation
-            raise ImportError('render_mode="human" needs pygame: pip install "mech_envs[render]"') from err
+            raise ImportError(
+                'render_mode="human" needs pygame: pip install "mech_envs[render]"'
+            ) from err
         self._pygame = pygame
         pygame.display.init()  # the display only: no audio device is needed (or opened)
         pygame.display.set_caption(title)

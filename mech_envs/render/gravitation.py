@@ -6,11 +6,20 @@ import numpy as np
 
 from mech_envs.render.canvas import Canvas
 
-SUN, PLANET, CRAFT, TARGET, OSCULATING, TRAIL, GUIDE = ((240, 170, 20), (52, 101, 164), (214, 69, 65), (46, 160, 67),
-                                                      (120, 140, 200), (235, 150, 140), (200, 200, 195))
+SUN, PLANET, CRAFT, TARGET, OSCULATING, TRAIL, GUIDE = (
+    (240, 170, 20),
+    (52, 101, 164),
+    (214, 69, 65),
+    (46, 160, 67),
+    (120, 140, 200),
+    (235, 150, 140),
+    (200, 200, 195),
+)
 
 
-def ellipse_points(a: float, e: float, periapsis_angle: float = 0.0, count: int = 180) -> np.ndarray:
+def ellipse_points(
+    a: float, e: float, periapsis_angle: float = 0.0, count: int = 180
+) -> np.ndarray:
     """(count, 2) points of a focal ellipse (focus at the origin) in the plane."""
     nu = np.linspace(0.0, 2 * np.pi, count)
     r = a * (1 - e * e) / (1 + e * np.cos(nu))
@@ -22,8 +31,15 @@ def circle_points(centre, radius: float, count: int = 72) -> np.ndarray:
     return np.asarray(centre)[:2] + radius * np.stack([np.cos(t), np.sin(t)], axis=-1)
 
 
-def draw_heliocentric(position: np.ndarray, osculating: np.ndarray | None, target: tuple[float, float], start: tuple[float, float],
-                      trail: np.ndarray, extent: float, size: int = 400) -> np.ndarray:
+def draw_heliocentric(
+    position: np.ndarray,
+    osculating: np.ndarray | None,
+    target: tuple[float, float],
+    start: tuple[float, float],
+    trail: np.ndarray,
+    extent: float,
+    size: int = 400,
+) -> np.ndarray:
     """Sun at the centre, the start and target orbits (grey, green), the craft's osculating ellipse
     (blue, when bound), its trail (pink) and the craft (red)."""
     canvas = Canvas(size, size, extent=extent)
@@ -38,8 +54,15 @@ def draw_heliocentric(position: np.ndarray, osculating: np.ndarray | None, targe
     return canvas.image
 
 
-def draw_synodic(primaries: np.ndarray, point: np.ndarray, radius: float, craft: np.ndarray, trail: np.ndarray,
-                 radii_px=(10, 5), size: int = 400) -> np.ndarray:
+def draw_synodic(
+    primaries: np.ndarray,
+    point: np.ndarray,
+    radius: float,
+    craft: np.ndarray,
+    trail: np.ndarray,
+    radii_px=(10, 5),
+    size: int = 400,
+) -> np.ndarray:
     """Two panels in the co-rotating frame: the whole system (primaries, the point, the craft), and a
     zoom on the point with the allowed radius (green circle), the craft's trail and the craft."""
     whole = Canvas(size, size, extent=1.25)

@@ -15,7 +15,9 @@ TRAIL_COLOR = (150, 185, 230)
 SPHERE_COLOR = (205, 205, 198)
 
 
-def draw_wedge(state: np.ndarray, angle: float, incline_length: float, target: float, size: int = 400) -> np.ndarray:
+def draw_wedge(
+    state: np.ndarray, angle: float, incline_length: float, target: float, size: int = 400
+) -> np.ndarray:
     """The wedge (a right triangle, top corner at ``x_w``), the ball at q, the target at q*.
 
     The view follows the wedge (it may run far along the floor); tick marks on the floor, 0.5 m
@@ -32,12 +34,19 @@ def draw_wedge(state: np.ndarray, angle: float, incline_length: float, target: f
         return np.asarray(xy, dtype=float) - offset
 
     floor_y = 0.0
-    canvas.line(at([x_w - extent * 1.2, floor_y]), at([x_w + width + extent * 1.2, floor_y]), GROUND_COLOR, 2)
+    canvas.line(
+        at([x_w - extent * 1.2, floor_y]),
+        at([x_w + width + extent * 1.2, floor_y]),
+        GROUND_COLOR,
+        2,
+    )
     spacing = 0.5
     first = np.floor((x_w - extent * 1.2) / spacing) * spacing
     for tick in np.arange(first, x_w + width + extent * 1.2, spacing):
         canvas.line(at([tick, floor_y]), at([tick - 0.08, floor_y - 0.08]), GROUND_COLOR, 1.5)
-    canvas.polygon(np.array([at([x_w, height]), at([x_w, floor_y]), at([x_w + width, floor_y])]), WEDGE_COLOR)
+    canvas.polygon(
+        np.array([at([x_w, height]), at([x_w, floor_y]), at([x_w + width, floor_y])]), WEDGE_COLOR
+    )
     normal = np.array([np.sin(angle), np.cos(angle)])  # outward normal of the incline surface
     direction = np.array([np.cos(angle), -np.sin(angle)])
     corner = np.array([x_w, height])
@@ -49,17 +58,28 @@ def draw_wedge(state: np.ndarray, angle: float, incline_length: float, target: f
     return canvas.image
 
 
-def draw_spherical_pendulum(state: np.ndarray, length: float, trail: np.ndarray | None = None, size: int = 400) -> np.ndarray:
+def draw_spherical_pendulum(
+    state: np.ndarray, length: float, trail: np.ndarray | None = None, size: int = 400
+) -> np.ndarray:
     """Oblique view of the sphere of reach (outline, equator, meridian), the rod, the bob and its trail."""
     canvas = Canvas(size, size, extent=1.25 * length)
     ring = np.linspace(0.0, 2 * np.pi, 72)
     outline_angle = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
-    canvas.polyline(length * np.stack([np.cos(outline_angle), np.sin(outline_angle)], axis=-1)[np.r_[0:72, 0]], SPHERE_COLOR, 1.5)
+    canvas.polyline(
+        length * np.stack([np.cos(outline_angle), np.sin(outline_angle)], axis=-1)[np.r_[0:72, 0]],
+        SPHERE_COLOR,
+        1.5,
+    )
     equator = length * np.stack([np.cos(ring), np.sin(ring), np.zeros_like(ring)], axis=-1)
     meridian = length * np.stack([np.cos(ring), np.zeros_like(ring), np.sin(ring)], axis=-1)
     for circle in (equator, meridian):
         canvas.polyline(project(circle)[0], SPHERE_COLOR, 1.5)
-    canvas.line(project(np.zeros(3))[0], project(np.array([0.0, 0.0, 1.15 * length]))[0], (180, 180, 170), 1.5)  # the upright
+    canvas.line(
+        project(np.zeros(3))[0],
+        project(np.array([0.0, 0.0, 1.15 * length]))[0],
+        (180, 180, 170),
+        1.5,
+    )  # the upright
     if trail is not None and len(trail) > 1:
         canvas.polyline(project(np.asarray(trail))[0], TRAIL_COLOR, 2.0)
     bob, depth = project(state[:3])

@@ -26,7 +26,12 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     def half(seq):
         out: list = []
         for p in seq:
-            while len(out) >= 2 and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]) <= 0:
+            while (
+                len(out) >= 2
+                and (out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])
+                <= 0
+            ):
                 out.pop()
             out.append(p)
         return out
@@ -46,7 +51,9 @@ def box_half_sizes(inertia: np.ndarray) -> np.ndarray:
     return 0.5 * np.sqrt(np.maximum(sq, 0.0))
 
 
-def draw_box_body(state: np.ndarray, inertia: np.ndarray, angular_momentum: np.ndarray, size: int = 400) -> np.ndarray:
+def draw_box_body(
+    state: np.ndarray, inertia: np.ndarray, angular_momentum: np.ndarray, size: int = 400
+) -> np.ndarray:
     """A free rigid body: shaded box, principal axes, and the angular momentum direction (black)."""
     half = box_half_sizes(inertia)
     half = np.maximum(half, 0.04 * half.max()) / half.max()  # largest half-side = 1
@@ -61,7 +68,12 @@ def draw_box_body(state: np.ndarray, inertia: np.ndarray, angular_momentum: np.n
                 continue
             j, k = (i + 1) % 3, (i + 2) % 3
             centre = normal * half[i]
-            corners = np.array([centre + sj * half[j] * axes[j] + sk * half[k] * axes[k] for sj, sk in ((1, 1), (1, -1), (-1, -1), (-1, 1))])
+            corners = np.array(
+                [
+                    centre + sj * half[j] * axes[j] + sk * half[k] * axes[k]
+                    for sj, sk in ((1, 1), (1, -1), (-1, -1), (-1, 1))
+                ]
+            )
             xy, _ = project(corners)
             canvas.polygon(xy, _shade(FACE_COLORS[i], normal @ view))
             canvas.polyline(np.vstack([xy, xy[:1]]), (90, 90, 90), 1.5)
@@ -72,7 +84,13 @@ def draw_box_body(state: np.ndarray, inertia: np.ndarray, angular_momentum: np.n
     return canvas.image
 
 
-def draw_top(state: np.ndarray, com_distance: float, radius: float, angular_momentum: np.ndarray, size: int = 400) -> np.ndarray:
+def draw_top(
+    state: np.ndarray,
+    com_distance: float,
+    radius: float,
+    angular_momentum: np.ndarray,
+    size: int = 400,
+) -> np.ndarray:
     """A top on its tip: floor, shadow of the axis, cone and disc, spin mark, and L direction."""
     scale = 0.75 / max(abs(com_distance), radius)
     canvas = Canvas(size, size, extent=2.0)
@@ -80,8 +98,12 @@ def draw_top(state: np.ndarray, com_distance: float, radius: float, angular_mome
     e1, e2, e3 = rotations.to_matrix(q).T
     h, r = com_distance * scale, radius * scale
     ring = np.linspace(0, 2 * np.pi, 48, endpoint=False)
-    floor = np.stack([1.6 * np.cos(ring), 1.6 * np.sin(ring), np.zeros_like(ring)], axis=-1) - np.array([0, 0, 0.6])
-    base = np.array([0.0, 0.0, -0.6])  # the tip rests on a table drawn 0.6 units below the view centre
+    floor = np.stack(
+        [1.6 * np.cos(ring), 1.6 * np.sin(ring), np.zeros_like(ring)], axis=-1
+    ) - np.array([0, 0, 0.6])
+    base = np.array(
+        [0.0, 0.0, -0.6]
+    )  # the tip rests on a table drawn 0.6 units below the view centre
     xy, _ = project(floor)
     canvas.polygon(xy, (225, 222, 212))
     shadow = base + np.array([e3[0], e3[1], 0.0]) * h
@@ -98,7 +120,10 @@ def draw_top(state: np.ndarray, com_distance: float, radius: float, angular_mome
     return canvas.image
 
 
-def _draw_momentum(canvas: Canvas, angular_momentum: np.ndarray, length: float, origin=np.zeros(3)) -> None:
+def _draw_momentum(
+    canvas: Canvas, angular_momentum: np.ndarray, length: float, origin=None
+) -> None:
+    origin = np.zeros(3) if origin is None else origin
     norm = np.linalg.norm(angular_momentum)
     if norm == 0:
         return

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mech_envs import arrays
+from mech_envs import arrays, validation
 from mech_envs import fast as fast_path
-from mech_envs import validation
 from mech_envs.integrators import rk4
 
 
@@ -39,7 +38,9 @@ class System:
         """Restore constraints the integrator drifts off (e.g. |q| = 1); identity by default."""
         return state
 
-    def integrate(self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+    def integrate(
+        self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1
+    ) -> np.ndarray:
         """Advance by ``dt`` in ``substeps`` RK4 steps, control constant; then :meth:`project`.
 
         Uses the system's compiled :meth:`fast_integrator` where it has one (and
@@ -55,7 +56,9 @@ class System:
             return fast(state, control, dt, substeps)
         return self.integrate_reference(state, control, dt, substeps)
 
-    def integrate_reference(self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+    def integrate_reference(
+        self, state: np.ndarray, control: np.ndarray, dt: float, substeps: int = 1
+    ) -> np.ndarray:
         """The pure-numpy path: :func:`~mech_envs.integrators.rk4` over :meth:`derivative`, then :meth:`project`."""
         return self.project(rk4(self.derivative, state, control, dt, substeps))
 

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mech_envs import fast as fast_path
 from mech_envs import arrays, validation
+from mech_envs import fast as fast_path
 from mech_envs.rotations import cross
 from mech_envs.systems import gravitation_fast
 from mech_envs.systems import gravitation_formulas as formulas
@@ -59,7 +59,8 @@ PLANETS: dict[str, tuple[float, float]] = {
 def nbody_state_labels(n_bodies: int) -> tuple[str, ...]:
     """The state labels of ``n_bodies`` bodies: ``x1, y1, z1, ..., vx1, vy1, vz1, ...``."""
     return tuple(f"{c}{i}" for i in range(1, n_bodies + 1) for c in "xyz") + tuple(
-        f"v{c}{i}" for i in range(1, n_bodies + 1) for c in "xyz")
+        f"v{c}{i}" for i in range(1, n_bodies + 1) for c in "xyz"
+    )
 
 
 def _norm(x: np.ndarray) -> np.ndarray:
@@ -95,10 +96,14 @@ class NBody(System):
         if m.ndim != 1 or m.size < 2:
             raise ValueError(f"masses must be a sequence of at least 2 masses, got {masses!r}")
         if not np.all(np.isfinite(m)) or np.any(m < 0) or not np.any(m > 0):
-            raise ValueError(f"masses must be finite and >= 0 with at least one > 0, got {masses!r}")
+            raise ValueError(
+                f"masses must be finite and >= 0 with at least one > 0, got {masses!r}"
+            )
         self.masses = m
         self.n_bodies = m.size
-        self.gravitational_constant = validation.positive("gravitational_constant", gravitational_constant)
+        self.gravitational_constant = validation.positive(
+            "gravitational_constant", gravitational_constant
+        )
         self.gm = self.gravitational_constant * m
         self.state_labels = nbody_state_labels(self.n_bodies)
         self._mass_tuple = tuple(float(x) for x in m)  # the formulas' masses
@@ -123,7 +128,9 @@ class NBody(System):
     def pack(self, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
         """(..., N, 3) positions and velocities -> (..., 6N) state."""
         lead = positions.shape[:-2]
-        return np.concatenate([positions.reshape(lead + (-1,)), velocities.reshape(lead + (-1,))], axis=-1)
+        return np.concatenate(
+            [positions.reshape(lead + (-1,)), velocities.reshape(lead + (-1,))], axis=-1
+        )
 
     def separations(self, state: np.ndarray) -> np.ndarray:
         """(..., N, N) distances |r_i - r_j| (zero on the diagonal)."""
@@ -165,7 +172,9 @@ class NBody(System):
         """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, summed over the pairs in order (i, j ascending); pairs
         with a massless body do not interact and are skipped
         (:func:`~mech_envs.systems.gravitation_formulas.potential_energy`)."""
-        return np.asarray(formulas.potential_energy(_record(state), self._mass_tuple, self.gravitational_constant))
+        return np.asarray(
+            formulas.potential_energy(_record(state), self._mass_tuple, self.gravitational_constant)
+        )
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         return self.kinetic_energy(state) + self.potential_energy(state)
@@ -181,8 +190,11 @@ class NBody(System):
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Energy, linear and angular momentum (the steered body's thrust changes them only if it has
         mass); for three bodies with a massless third, also its Jacobi constant (:meth:`jacobi_constant`)."""
-        out = {"energy": self.energy(state), "linear_momentum": self.linear_momentum(state),
-               "angular_momentum": self.angular_momentum(state)}
+        out = {
+            "energy": self.energy(state),
+            "linear_momentum": self.linear_momentum(state),
+            "angular_momentum": self.angular_momentum(state),
+        }
         if self.restricted:
             out["jacobi_constant"] = self.jacobi_constant(state)
         return out
@@ -191,7 +203,9 @@ class NBody(System):
     @property
     def restricted(self) -> bool:
         """Three bodies, the third massless, the primaries massive: the restricted problem."""
-        return self.n_bodies == 3 and self.masses[2] == 0 and self.masses[0] > 0 and self.masses[1] > 0
+        return (
+            self.n_bodies == 3 and self.masses[2] == 0 and self.masses[0] > 0 and self.masses[1] > 0
+        )
 
     @property
     def mass_ratio(self) -> float:
@@ -208,20 +222,36 @@ class NBody(System):
         (:func:`~mech_envs.systems.gravitation_formulas.primaries_frame`).
         """
         f = self._frame(state)
-        return (_stacked(f.ox, f.oy, f.oz), _stacked(f.ux, f.uy, f.uz),
-                np.stack([_stacked(f.xx, f.xy, f.xz), _stacked(f.yx, f.yy, f.yz), _stacked(f.zx, f.zy, f.zz)], axis=-2),
-                _stacked(f.wx, f.wy, f.wz))
+        return (
+            _stacked(f.ox, f.oy, f.oz),
+            _stacked(f.ux, f.uy, f.uz),
+            np.stack(
+                [
+                    _stacked(f.xx, f.xy, f.xz),
+                    _stacked(f.yx, f.yy, f.yz),
+                    _stacked(f.zx, f.zy, f.zz),
+                ],
+                axis=-2,
+            ),
+            _stacked(f.wx, f.wy, f.wz),
+        )
 
     #: :meth:`synodic_frame` (once the numpy reference of a compiled copy, which the formula replaced)
     synodic_frame_reference = synodic_frame
 
     def _frame(self, state: np.ndarray) -> formulas.SynodicFrame:
-        return formulas.primaries_frame(_record(state), self.n_bodies, self._mass_tuple[0], self._mass_tuple[1])
+        return formulas.primaries_frame(
+            _record(state), self.n_bodies, self._mass_tuple[0], self._mass_tuple[1]
+        )
 
     def to_synodic(self, state: np.ndarray, body: int = -1) -> np.ndarray:
         """Position and velocity (..., 6) of ``body`` in the synodic frame (barycentric, co-rotating)."""
         s = _record(state)
-        return _stacked(*formulas.synodic_coordinates(s, body % self.n_bodies, self.n_bodies, self._frame(state)))
+        return _stacked(
+            *formulas.synodic_coordinates(
+                s, body % self.n_bodies, self.n_bodies, self._frame(state)
+            )
+        )
 
     def from_synodic(self, state: np.ndarray, synodic: np.ndarray, body: int = -1) -> np.ndarray:
         """``state`` with ``body`` moved to the synodic position and velocity ``synodic`` (..., 6)."""
@@ -230,8 +260,8 @@ class NBody(System):
         out = np.array(np.broadcast_to(state, lead + state.shape[-1:]))
         moved = formulas.inertial_coordinates(self._frame(out), *_record(synodic))
         body, n = body % self.n_bodies, self.n_bodies
-        out[..., 3 * body:3 * body + 3] = _stacked(*moved[:3])
-        out[..., 3 * (n + body):3 * (n + body) + 3] = _stacked(*moved[3:])
+        out[..., 3 * body : 3 * body + 3] = _stacked(*moved[:3])
+        out[..., 3 * (n + body) : 3 * (n + body) + 3] = _stacked(*moved[3:])
         return out
 
     def jacobi_constant(self, state: np.ndarray) -> np.ndarray:
@@ -245,20 +275,31 @@ class NBody(System):
         energy in the rotating frame).  Conserved only while the primaries move on a circle
         (:func:`~mech_envs.systems.gravitation_formulas.jacobi_integral`).
         """
-        return np.asarray(formulas.jacobi_integral(_record(state), self._frame(state), self.gm[0], self.gm[1]))
+        return np.asarray(
+            formulas.jacobi_integral(_record(state), self._frame(state), self.gm[0], self.gm[1])
+        )
 
-    def conic_about(self, state: np.ndarray, body: int, primary: int, dt: float) -> dict[str, np.ndarray]:
+    def conic_about(
+        self, state: np.ndarray, body: int, primary: int, dt: float
+    ) -> dict[str, np.ndarray]:
         """:func:`conic` of ``body`` relative to ``primary`` about the latter's mass (``G m_primary``)."""
         body, primary = body % self.n_bodies, primary % self.n_bodies
         r, v = self.positions(state), self.velocities(state)
-        return conic(r[..., body, :] - r[..., primary, :], v[..., body, :] - v[..., primary, :], self.gm[primary], dt)
+        return conic(
+            r[..., body, :] - r[..., primary, :],
+            v[..., body, :] - v[..., primary, :],
+            self.gm[primary],
+            dt,
+        )
 
     def circular_primaries(self, separation: float = 1.0, phase=0.0) -> np.ndarray:
         """Positions and velocities (..., 2, 3), (..., 2, 3) of primaries 1 and 2 on their circular
         orbit in the xy plane (barycentre at rest at the origin), the line 1 -> 2 at angle ``phase``
         (:func:`~mech_envs.systems.gravitation_formulas.primaries_on_circle`)."""
         phase = np.asarray(phase, dtype=np.float64)
-        c = formulas.primaries_on_circle(phase, self.masses[0], self.masses[1], self.gravitational_constant, separation)
+        c = formulas.primaries_on_circle(
+            phase, self.masses[0], self.masses[1], self.gravitational_constant, separation
+        )
         c = np.broadcast_arrays(phase, *c)[1:]
         r = np.stack([_stacked(*c[0:3]), _stacked(*c[3:6])], axis=-2)
         v = np.stack([_stacked(*c[6:9]), _stacked(*c[9:12])], axis=-2)
@@ -287,7 +328,9 @@ def collinear_lagrange_points(mu: float) -> np.ndarray:
         return 0.5 * (lo + hi)
 
     eps = 1e-9
-    return np.array([bisect(-mu + eps, 1 - mu - eps), bisect(1 - mu + eps, 3.0), bisect(-3.0, -mu - eps)])
+    return np.array(
+        [bisect(-mu + eps, 1 - mu - eps), bisect(1 - mu + eps, 3.0), bisect(-3.0, -mu - eps)]
+    )
 
 
 def collinear_linearisation(mu: float, point: int = 1) -> np.ndarray:
@@ -334,10 +377,14 @@ class TwoBody(System):
 
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
-        return gravitation_fast.integrate_two_body(rows, controls, self.gamma, float(dt), int(substeps)).reshape(lead + (6,))
+        return gravitation_fast.integrate_two_body(
+            rows, controls, self.gamma, float(dt), int(substeps)
+        ).reshape(lead + (6,))
 
     def _conic(self, state: np.ndarray) -> formulas.Conic:
-        return _conic_of(np.asarray(state, dtype=np.float64), self.gamma, 0.0)  # dt: the look-ahead, unused here
+        return _conic_of(
+            np.asarray(state, dtype=np.float64), self.gamma, 0.0
+        )  # dt: the look-ahead, unused here
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``ε = |v|²/2 - γ/|r|`` (per unit reduced mass)."""
@@ -357,8 +404,11 @@ class TwoBody(System):
         """Energy, angular momentum and eccentricity vector, from the state's conic
         (:func:`~mech_envs.systems.gravitation_formulas.conic_elements`)."""
         c = self._conic(state)
-        return {"energy": np.asarray(c.energy), "angular_momentum": _stacked(c.hx, c.hy, c.hz),
-                "eccentricity_vector": _stacked(c.ex, c.ey, c.ez)}
+        return {
+            "energy": np.asarray(c.energy),
+            "angular_momentum": _stacked(c.hx, c.hy, c.hz),
+            "eccentricity_vector": _stacked(c.ex, c.ey, c.ez),
+        }
 
     def validate_state(self, state) -> np.ndarray:
         s = super().validate_state(state)
@@ -375,7 +425,9 @@ class TwoBody(System):
 
 def _conic_of(state: np.ndarray, gm, dt: float) -> formulas.Conic:
     """:func:`~mech_envs.systems.gravitation_formulas.conic_elements` of relative state(s) (..., 6)."""
-    with np.errstate(divide="ignore", invalid="ignore"):  # a parabola's a = inf, a circle's e = 0 direction
+    with np.errstate(
+        divide="ignore", invalid="ignore"
+    ):  # a parabola's a = inf, a circle's e = 0 direction
         return formulas.conic_elements(*_record(state), gm, dt)
 
 
@@ -411,32 +463,59 @@ def elements_from_state(state: np.ndarray, gamma: float) -> dict[str, np.ndarray
     e_vec = eccentricity_vector(r, v, gamma)
     e = _norm(e_vec)
     radial = h_norm == 0  # a radial (degenerate) orbit: take the plane normal as z
-    h_hat = np.where(radial[..., None], np.array([0.0, 0.0, 1.0]), h / np.where(radial, 1.0, h_norm)[..., None])
+    h_hat = np.where(
+        radial[..., None], np.array([0.0, 0.0, 1.0]), h / np.where(radial, 1.0, h_norm)[..., None]
+    )
     inclination = np.arctan2(np.hypot(h[..., 0], h[..., 1]), h[..., 2])
     node = np.stack([-h[..., 1], h[..., 0], np.zeros_like(h_norm)], axis=-1)
     node_norm = _norm(node)
     equatorial = node_norm <= 1e-12 * h_norm
-    node_hat = np.where(equatorial[..., None], np.array([1.0, 0.0, 0.0]), node / np.where(equatorial, 1.0, node_norm)[..., None])
+    node_hat = np.where(
+        equatorial[..., None],
+        np.array([1.0, 0.0, 0.0]),
+        node / np.where(equatorial, 1.0, node_norm)[..., None],
+    )
     ascending_node = np.where(equatorial, 0.0, np.arctan2(node_hat[..., 1], node_hat[..., 0]))
     circular = e <= 1e-12
-    p_hat = np.where(circular[..., None], node_hat, e_vec / np.where(circular, 1.0, e)[..., None])  # toward periapsis
+    p_hat = np.where(
+        circular[..., None], node_hat, e_vec / np.where(circular, 1.0, e)[..., None]
+    )  # toward periapsis
     node_normal = cross(h_hat, node_hat)
-    periapsis_argument = np.where(circular, 0.0, np.arctan2(arrays.dot(p_hat, node_normal), arrays.dot(p_hat, node_hat)))
+    periapsis_argument = np.where(
+        circular, 0.0, np.arctan2(arrays.dot(p_hat, node_normal), arrays.dot(p_hat, node_hat))
+    )
     q_hat = cross(h_hat, p_hat)
     true_anomaly = np.arctan2(arrays.dot(r, q_hat), arrays.dot(r, p_hat))
-    return {"a": a, "e": e, "inclination": inclination, "ascending_node": ascending_node,
-            "periapsis_argument": periapsis_argument, "true_anomaly": true_anomaly}
+    return {
+        "a": a,
+        "e": e,
+        "inclination": inclination,
+        "ascending_node": ascending_node,
+        "periapsis_argument": periapsis_argument,
+        "true_anomaly": true_anomaly,
+    }
 
 
-def state_from_elements(a, e, inclination=0.0, ascending_node=0.0, periapsis_argument=0.0, true_anomaly=0.0,
-                        gamma: float = GAMMA_SUN_AU_YR) -> np.ndarray:
+def state_from_elements(
+    a,
+    e,
+    inclination=0.0,
+    ascending_node=0.0,
+    periapsis_argument=0.0,
+    true_anomaly=0.0,
+    gamma: float = GAMMA_SUN_AU_YR,
+) -> np.ndarray:
     """Relative state (..., 6) of an elliptic orbit (``a > 0``, ``0 <= e < 1``), broadcast over inputs.
 
     Perifocal position ``p / (1 + e cos ν) (cos ν, sin ν, 0)`` and velocity ``sqrt(γ/p) (-sin ν,
     e + cos ν, 0)``, ``p = a (1 - e²)``, rotated by ``R_z(Ω) R_x(i) R_z(ω)`` (Danby §6.3; Vallado §2.6).
     """
-    a, e, i, big_omega, omega, nu = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in
-                                                          (a, e, inclination, ascending_node, periapsis_argument, true_anomaly)))
+    a, e, i, big_omega, omega, nu = np.broadcast_arrays(
+        *(
+            np.asarray(x, dtype=np.float64)
+            for x in (a, e, inclination, ascending_node, periapsis_argument, true_anomaly)
+        )
+    )
     if np.any(~np.isfinite(a) | (a <= 0)):
         raise ValueError(f"a must be finite and > 0 (an ellipse), got {a}")
     if np.any(~np.isfinite(e) | (e < 0) | (e >= 1)):
@@ -468,7 +547,9 @@ def hohmann_delta_v(r1: float, a2: float, e2: float = 0.0, gamma: float = GAMMA_
     return float(best)
 
 
-def step_too_coarse(separation: np.ndarray, gm: np.ndarray, h: float, limit: float = 1.0) -> np.ndarray:
+def step_too_coarse(
+    separation: np.ndarray, gm: np.ndarray, h: float, limit: float = 1.0
+) -> np.ndarray:
     """A fixed-step close-encounter test: True where an RK4 step ``h`` spans more than ``limit`` rad of
     the local circular-orbit angle, ``h sqrt(G m / r³) > limit`` (RK4 then loses its accuracy; raise
     ``substeps``).  Batched over the leading axes of ``separation`` and ``gm``
@@ -497,8 +578,13 @@ def conic(rel_r: np.ndarray, rel_v: np.ndarray, gm, dt: float) -> dict[str, np.n
     within ``dt``): :func:`~mech_envs.systems.gravitation_formulas.conic_elements` on arrays.
     """
     c = _conic_of(_relative(rel_r, rel_v), gm, dt)
-    return {"r": np.asarray(c.r), "a": np.asarray(c.a), "e_vec": _stacked(c.ex, c.ey, c.ez), "e": np.asarray(c.e),
-            "closest": np.asarray(c.closest)}
+    return {
+        "r": np.asarray(c.r),
+        "a": np.asarray(c.a),
+        "e_vec": _stacked(c.ex, c.ey, c.ez),
+        "e": np.asarray(c.e),
+        "closest": np.asarray(c.closest),
+    }
 
 
 #: :func:`conic` (once the numpy reference of a compiled copy, which the formula replaced)

@@ -73,7 +73,9 @@ def two_body_columns(s, u, gamma, dt, substeps):
     return s
 
 
-def integrate_two_body(rows: np.ndarray, controls: np.ndarray, gamma: float, dt: float, substeps: int) -> np.ndarray:
+def integrate_two_body(
+    rows: np.ndarray, controls: np.ndarray, gamma: float, dt: float, substeps: int
+) -> np.ndarray:
     """RK4 of the rows (B, 6) under controls (B, 3): a new (B, 6) array."""
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
     two_body_columns(columns, np.ascontiguousarray(controls.T), gamma, dt, substeps)
@@ -95,26 +97,49 @@ def _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2):
     d2 = (dx12 * dx12 + dy12 * dy12) + dz12 * dz12
     i12 = 1.0 / (d2 * math.sqrt(d2))
     f01, f02, f10, f12, f20, f21 = i01 * gm1, i02 * gm2, i01 * gm0, i12 * gm2, i02 * gm0, i12 * gm1
-    return (f01 * dx01 + f02 * dx02, f01 * dy01 + f02 * dy02, f01 * dz01 + f02 * dz02,
-            -(f10 * dx01) + f12 * dx12, -(f10 * dy01) + f12 * dy12, -(f10 * dz01) + f12 * dz12,
-            (-(f20 * dx02) - f21 * dx12) + ux, (-(f20 * dy02) - f21 * dy12) + uy, (-(f20 * dz02) - f21 * dz12) + uz)
+    return (
+        f01 * dx01 + f02 * dx02,
+        f01 * dy01 + f02 * dy02,
+        f01 * dz01 + f02 * dz02,
+        -(f10 * dx01) + f12 * dx12,
+        -(f10 * dy01) + f12 * dy12,
+        -(f10 * dz01) + f12 * dz12,
+        (-(f20 * dx02) - f21 * dx12) + ux,
+        (-(f20 * dy02) - f21 * dy12) + uy,
+        (-(f20 * dz02) - f21 * dz12) + uz,
+    )
 
 
 @inline
 def _axpy9(x, f, k):
     """``x + f k`` of 9-tuples."""
-    return (x[0] + f * k[0], x[1] + f * k[1], x[2] + f * k[2], x[3] + f * k[3], x[4] + f * k[4],
-            x[5] + f * k[5], x[6] + f * k[6], x[7] + f * k[7], x[8] + f * k[8])
+    return (
+        x[0] + f * k[0],
+        x[1] + f * k[1],
+        x[2] + f * k[2],
+        x[3] + f * k[3],
+        x[4] + f * k[4],
+        x[5] + f * k[5],
+        x[6] + f * k[6],
+        x[7] + f * k[7],
+        x[8] + f * k[8],
+    )
 
 
 @inline
 def _rk4_sum9(x, w, k1, k2, k3, k4):
     """``x + w (k1 + 2 (k2 + k3) + k4)`` of 9-tuples, summed as :func:`~mech_envs.integrators.rk4_step`."""
-    return (x[0] + w * ((k1[0] + 2.0 * (k2[0] + k3[0])) + k4[0]), x[1] + w * ((k1[1] + 2.0 * (k2[1] + k3[1])) + k4[1]),
-            x[2] + w * ((k1[2] + 2.0 * (k2[2] + k3[2])) + k4[2]), x[3] + w * ((k1[3] + 2.0 * (k2[3] + k3[3])) + k4[3]),
-            x[4] + w * ((k1[4] + 2.0 * (k2[4] + k3[4])) + k4[4]), x[5] + w * ((k1[5] + 2.0 * (k2[5] + k3[5])) + k4[5]),
-            x[6] + w * ((k1[6] + 2.0 * (k2[6] + k3[6])) + k4[6]), x[7] + w * ((k1[7] + 2.0 * (k2[7] + k3[7])) + k4[7]),
-            x[8] + w * ((k1[8] + 2.0 * (k2[8] + k3[8])) + k4[8]))
+    return (
+        x[0] + w * ((k1[0] + 2.0 * (k2[0] + k3[0])) + k4[0]),
+        x[1] + w * ((k1[1] + 2.0 * (k2[1] + k3[1])) + k4[1]),
+        x[2] + w * ((k1[2] + 2.0 * (k2[2] + k3[2])) + k4[2]),
+        x[3] + w * ((k1[3] + 2.0 * (k2[3] + k3[3])) + k4[3]),
+        x[4] + w * ((k1[4] + 2.0 * (k2[4] + k3[4])) + k4[4]),
+        x[5] + w * ((k1[5] + 2.0 * (k2[5] + k3[5])) + k4[5]),
+        x[6] + w * ((k1[6] + 2.0 * (k2[6] + k3[6])) + k4[6]),
+        x[7] + w * ((k1[7] + 2.0 * (k2[7] + k3[7])) + k4[7]),
+        x[8] + w * ((k1[8] + 2.0 * (k2[8] + k3[8])) + k4[8]),
+    )
 
 
 LANES = 8  # rows per packed block of the three-body kernel
@@ -175,11 +200,17 @@ def three_body_blocks(x, gm0, gm1, gm2, dt, substeps):
                 ux, uy, uz = x[t], x[t + _L], x[t + _L + _L]
                 a1 = _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2)  # k1 = (v, a1)
                 v2 = _axpy9(v, g, a1)
-                a2 = _three_body_acceleration(_axpy9(p, g, v), ux, uy, uz, gm0, gm1, gm2)  # k2 = (v2, a2)
+                a2 = _three_body_acceleration(
+                    _axpy9(p, g, v), ux, uy, uz, gm0, gm1, gm2
+                )  # k2 = (v2, a2)
                 v3 = _axpy9(v, g, a2)
-                a3 = _three_body_acceleration(_axpy9(p, g, v2), ux, uy, uz, gm0, gm1, gm2)  # k3 = (v3, a3)
+                a3 = _three_body_acceleration(
+                    _axpy9(p, g, v2), ux, uy, uz, gm0, gm1, gm2
+                )  # k3 = (v3, a3)
                 v4 = _axpy9(v, h, a3)
-                a4 = _three_body_acceleration(_axpy9(p, h, v3), ux, uy, uz, gm0, gm1, gm2)  # k4 = (v4, a4)
+                a4 = _three_body_acceleration(
+                    _axpy9(p, h, v3), ux, uy, uz, gm0, gm1, gm2
+                )  # k4 = (v4, a4)
                 # x + h/6 (k1 + 2 (k2 + k3) + k4), written out: a loop over the components here would
                 # be the innermost loop, and LLVM vectorises only that one
                 _store9(x, r, _rk4_sum9(p, w, v, v2, v3, v4))
@@ -234,8 +265,28 @@ def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
     g = 0.5 * h
     w = h / 6.0
     for r in range(rows.shape[0]):
-        p = (rows[r, 0], rows[r, 1], rows[r, 2], rows[r, 3], rows[r, 4], rows[r, 5], rows[r, 6], rows[r, 7], rows[r, 8])
-        v = (rows[r, 9], rows[r, 10], rows[r, 11], rows[r, 12], rows[r, 13], rows[r, 14], rows[r, 15], rows[r, 16], rows[r, 17])
+        p = (
+            rows[r, 0],
+            rows[r, 1],
+            rows[r, 2],
+            rows[r, 3],
+            rows[r, 4],
+            rows[r, 5],
+            rows[r, 6],
+            rows[r, 7],
+            rows[r, 8],
+        )
+        v = (
+            rows[r, 9],
+            rows[r, 10],
+            rows[r, 11],
+            rows[r, 12],
+            rows[r, 13],
+            rows[r, 14],
+            rows[r, 15],
+            rows[r, 16],
+            rows[r, 17],
+        )
         ux, uy, uz = controls[r, 0], controls[r, 1], controls[r, 2]
         for _ in range(substeps):
             a1 = _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2)
@@ -265,11 +316,21 @@ def three_body_columns(s, u, gm0, gm1, gm2, dt, substeps):
     return s
 
 
-def integrate_three_body(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+def integrate_three_body(
+    rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int
+) -> np.ndarray:
     """RK4 of the rows (B, 18) under the thrust (B, 3) on body 3, through :func:`three_body_blocks`
     (:func:`three_body_rows` for fewer rows than a block)."""
     if rows.shape[0] < LANES:
-        return three_body_rows(np.array(rows, dtype=np.float64), np.ascontiguousarray(controls, dtype=np.float64), gm[0], gm[1], gm[2], dt, substeps)
+        return three_body_rows(
+            np.array(rows, dtype=np.float64),
+            np.ascontiguousarray(controls, dtype=np.float64),
+            gm[0],
+            gm[1],
+            gm[2],
+            dt,
+            substeps,
+        )
     x = _pack(rows, controls)
     three_body_blocks(x, gm[0], gm[1], gm[2], dt, substeps)
     return _unpack(x, rows.shape[0])
@@ -371,7 +432,9 @@ def nbody_columns(s, u, gm, dt, substeps):
     return s
 
 
-def integrate_nbody(rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+def integrate_nbody(
+    rows: np.ndarray, controls: np.ndarray, gm: np.ndarray, dt: float, substeps: int
+) -> np.ndarray:
     """RK4 of the rows (B, 6N) under the thrust (B, 3) on body N: a new (B, 6N) array."""
     if gm.size == 3:
         return integrate_three_body(rows, controls, gm, dt, substeps)

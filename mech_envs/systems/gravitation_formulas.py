@@ -2,7 +2,7 @@
 
 Plain arithmetic on components: the systems' numpy methods call these on arrays (one array per
 component), and the gravitation tasks' compiled driver runs the very same functions on one row's
-scalars (the larger ones as :func:`~mech_envs.formula.routine`: compiled once and called, not
+scalars (each compiled once and called, not
 inlined into every caller's IR, which made the three-body kernels' compile take minutes).  The order of operations is the one the numpy methods had (``(x² + y²) + z²``,
 ``cross``, ``einsum`` over three terms left to right), so the bits are the same on both paths.
 
@@ -17,13 +17,15 @@ import collections
 
 import numpy as np
 
-from mech_envs.formula import formula, get3, norm3, routine, where
+from mech_envs.formula import formula, get3, norm3, where
 
 #: the two-body conic through a relative state (:func:`conic_elements`)
 Conic = collections.namedtuple("Conic", "r energy a hx hy hz ex ey ez e periapsis closest")
 #: the co-rotating frame of primaries 1 and 2 (:func:`primaries_frame`): the barycentre (o), its
 #: velocity (u), the axes as rows (x: 1 -> 2, y = z x x, z: their orbit normal) and the rotation w
-SynodicFrame = collections.namedtuple("SynodicFrame", "ox oy oz ux uy uz xx xy xz yx yy yz zx zy zz wx wy wz")
+SynodicFrame = collections.namedtuple(
+    "SynodicFrame", "ox oy oz ux uy uz xx xy xz yx yy yz zx zy zz wx wy wz"
+)
 
 
 @formula
@@ -45,7 +47,7 @@ def velocity(s, body, n_bodies):
 
 
 # ----- two bodies ----------------------------------------------------------------------------------
-@routine
+@formula
 def conic_elements(x, y, z, vx, vy, vz, gm, dt):
     """The two-body conic about a mass ``gm`` through relative position ``(x, y, z)`` and velocity
     ``(vx, vy, vz)``: |r|, the specific energy ``|v|²/2 - gm/|r|``, the semi-major axis ``-gm / 2ε``
@@ -71,7 +73,7 @@ def conic_elements(x, y, z, vx, vy, vz, gm, dt):
     return Conic(r, energy, -gm / (2.0 * energy), hx, hy, hz, ex, ey, ez, e, periapsis, closest)
 
 
-@routine
+@formula
 def elliptic_state(a, e, inclination, ascending_node, periapsis_argument, true_anomaly, gamma):
     """The relative state ``(x, y, z, vx, vy, vz)`` on an ellipse: perifocal position
     ``p / (1 + e cos ν) (cos ν, sin ν, 0)`` and velocity ``sqrt(γ/p) (-sin ν, e + cos ν, 0)``,
@@ -82,12 +84,24 @@ def elliptic_state(a, e, inclination, ascending_node, periapsis_argument, true_a
     speed = np.sqrt(gamma / semi_latus)
     x, y = radius * np.cos(nu), radius * np.sin(nu)
     vx, vy = -speed * np.sin(nu), speed * (e + np.cos(nu))
-    co, so, ci, si = np.cos(ascending_node), np.sin(ascending_node), np.cos(inclination), np.sin(inclination)
+    co, so, ci, si = (
+        np.cos(ascending_node),
+        np.sin(ascending_node),
+        np.cos(inclination),
+        np.sin(inclination),
+    )
     cw, sw = np.cos(periapsis_argument), np.sin(periapsis_argument)
     # the perifocal P and Q directions in the reference frame
     p0, p1, p2 = co * cw - so * sw * ci, so * cw + co * sw * ci, sw * si
     q0, q1, q2 = -co * sw - so * cw * ci, -so * sw + co * cw * ci, cw * si
-    return x * p0 + y * q0, x * p1 + y * q1, x * p2 + y * q2, vx * p0 + vy * q0, vx * p1 + vy * q1, vx * p2 + vy * q2
+    return (
+        x * p0 + y * q0,
+        x * p1 + y * q1,
+        x * p2 + y * q2,
+        vx * p0 + vy * q0,
+        vx * p1 + vy * q1,
+        vx * p2 + vy * q2,
+    )
 
 
 @formula
@@ -98,7 +112,7 @@ def too_coarse(separation, gm, h, limit):
 
 
 # ----- N bodies ------------------------------------------------------------------------------------
-# The routines take and give scalars (and frames, tuples of scalars): a compiled call that passes a
+# The larger formulas take and give scalars (and frames, tuples of scalars): a compiled call that passes a
 # record (an array) pays its reference counting, ~50 ns a call; the formulas that read the records
 # are inlined.
 @formula
@@ -143,7 +157,7 @@ def momenta(s, masses):
     return px, py, pz, lx, ly, lz
 
 
-@routine
+@formula
 def pair_frame(x1, y1, z1, x2, y2, z2, vx1, vy1, vz1, vx2, vy2, vz2, m1, m2):
     """The co-rotating frame of two bodies of masses ``m1``, ``m2`` at these positions and velocities:
     a :data:`SynodicFrame`; its rotation ``(r_12 x v_12) / |r_12|²`` is the mean motion n ẑ when they
@@ -155,9 +169,26 @@ def pair_frame(x1, y1, z1, x2, y2, z2, vx1, vy1, vz1, vx2, vy2, vz2, m1, m2):
     xx, xy, xz = dx / d, dy / d, dz / d
     zx, zy, zz = hx / h, hy / h, hz / h
     yx, yy, yz = cross3(zx, zy, zz, xx, xy, xz)
-    return SynodicFrame((m1 * x1 + m2 * x2) / m, (m1 * y1 + m2 * y2) / m, (m1 * z1 + m2 * z2) / m,
-                        (m1 * vx1 + m2 * vx2) / m, (m1 * vy1 + m2 * vy2) / m, (m1 * vz1 + m2 * vz2) / m,
-                        xx, xy, xz, yx, yy, yz, zx, zy, zz, hx / d2, hy / d2, hz / d2)
+    return SynodicFrame(
+        (m1 * x1 + m2 * x2) / m,
+        (m1 * y1 + m2 * y2) / m,
+        (m1 * z1 + m2 * z2) / m,
+        (m1 * vx1 + m2 * vx2) / m,
+        (m1 * vy1 + m2 * vy2) / m,
+        (m1 * vz1 + m2 * vz2) / m,
+        xx,
+        xy,
+        xz,
+        yx,
+        yy,
+        yz,
+        zx,
+        zy,
+        zz,
+        hx / d2,
+        hy / d2,
+        hz / d2,
+    )
 
 
 @formula
@@ -171,15 +202,21 @@ def primaries_frame(s, n_bodies, m1, m2):
     return pair_frame(x1, y1, z1, x2, y2, z2, vx1, vy1, vz1, vx2, vy2, vz2, m1, m2)
 
 
-@routine
+@formula
 def into_frame(f, x, y, z, vx, vy, vz):
     """The co-rotating position and velocity in the frame ``f`` (barycentric) of an inertial position
     ``(x, y, z)`` and velocity ``(vx, vy, vz)``."""
     rx, ry, rz = x - f.ox, y - f.oy, z - f.oz
     sx, sy, sz = cross3(f.wx, f.wy, f.wz, rx, ry, rz)
     ux, uy, uz = (vx - f.ux) - sx, (vy - f.uy) - sy, (vz - f.uz) - sz
-    return ((f.xx * rx + f.xy * ry) + f.xz * rz, (f.yx * rx + f.yy * ry) + f.yz * rz, (f.zx * rx + f.zy * ry) + f.zz * rz,
-            (f.xx * ux + f.xy * uy) + f.xz * uz, (f.yx * ux + f.yy * uy) + f.yz * uz, (f.zx * ux + f.zy * uy) + f.zz * uz)
+    return (
+        (f.xx * rx + f.xy * ry) + f.xz * rz,
+        (f.yx * rx + f.yy * ry) + f.yz * rz,
+        (f.zx * rx + f.zy * ry) + f.zz * rz,
+        (f.xx * ux + f.xy * uy) + f.xz * uz,
+        (f.yx * ux + f.yy * uy) + f.yz * uz,
+        (f.zx * ux + f.zy * uy) + f.zz * uz,
+    )
 
 
 @formula
@@ -190,17 +227,27 @@ def synodic_coordinates(s, body, n_bodies, f):
     return into_frame(f, x, y, z, vx, vy, vz)
 
 
-@routine
+@formula
 def inertial_coordinates(f, x, y, z, vx, vy, vz):
     """The inertial position and velocity of a body at co-rotating position ``(x, y, z)`` and
     velocity ``(vx, vy, vz)`` in the frame ``f``: the inverse of :func:`into_frame`."""
-    rx, ry, rz = (f.xx * x + f.yx * y) + f.zx * z, (f.xy * x + f.yy * y) + f.zy * z, (f.xz * x + f.yz * y) + f.zz * z
+    rx, ry, rz = (
+        (f.xx * x + f.yx * y) + f.zx * z,
+        (f.xy * x + f.yy * y) + f.zy * z,
+        (f.xz * x + f.yz * y) + f.zz * z,
+    )
     sx, sy, sz = cross3(f.wx, f.wy, f.wz, rx, ry, rz)
-    return (f.ox + rx, f.oy + ry, f.oz + rz, (((f.xx * vx + f.yx * vy) + f.zx * vz) + f.ux) + sx,
-            (((f.xy * vx + f.yy * vy) + f.zy * vz) + f.uy) + sy, (((f.xz * vx + f.yz * vy) + f.zz * vz) + f.uz) + sz)
+    return (
+        f.ox + rx,
+        f.oy + ry,
+        f.oz + rz,
+        (((f.xx * vx + f.yx * vy) + f.zx * vz) + f.ux) + sx,
+        (((f.xy * vx + f.yy * vy) + f.zy * vz) + f.uy) + sy,
+        (((f.xz * vx + f.yz * vy) + f.zz * vz) + f.uz) + sz,
+    )
 
 
-@routine
+@formula
 def jacobi_of(f, x, y, z, vx, vy, vz, x1, y1, z1, x2, y2, z2, gm1, gm2):
     """The Jacobi constant of a body at ``(x, y, z)`` with velocity ``(vx, vy, vz)`` about primaries at
     ``(x1, y1, z1)`` and ``(x2, y2, z2)`` (frame ``f``):
@@ -213,7 +260,11 @@ def jacobi_of(f, x, y, z, vx, vy, vz, x1, y1, z1, x2, y2, z2, gm1, gm2):
     ux, uy, uz = vx - f.ux, vy - f.uy, vz - f.uz
     potential = gm1 / norm3(x - x1, y - y1, z - z1) + gm2 / norm3(x - x2, y - y2, z - z2)
     cx, cy, cz = cross3(rx, ry, rz, ux, uy, uz)
-    return 2.0 * potential + 2.0 * ((f.wx * cx + f.wy * cy) + f.wz * cz) - ((ux * ux + uy * uy) + uz * uz)
+    return (
+        2.0 * potential
+        + 2.0 * ((f.wx * cx + f.wy * cy) + f.wz * cz)
+        - ((ux * ux + uy * uy) + uz * uz)
+    )
 
 
 @formula
@@ -227,12 +278,27 @@ def jacobi_integral(s, f, gm1, gm2):
     return jacobi_of(f, x, y, z, vx, vy, vz, x1, y1, z1, x2, y2, z2, gm1, gm2)
 
 
-@routine
+@formula
 def primaries_on_circle(phase, m1, m2, g, separation):
     """Positions and velocities ``(r_1, r_2, v_1, v_2)`` (twelve components) of primaries 1 and 2 on
     their circular orbit in the xy plane, barycentre at rest at the origin, the line 1 -> 2 at ``phase``."""
     n = np.sqrt(g * (m1 + m2) / separation**3)
     c, s = np.cos(phase), np.sin(phase)
-    f1, f2 = -m2 / (m1 + m2) * separation, m1 / (m1 + m2) * separation  # signed distances from the barycentre
-    return (f1 * c, f1 * s, f1 * 0.0, f2 * c, f2 * s, f2 * 0.0,
-            n * f1 * -s, n * f1 * c, n * f1 * 0.0, n * f2 * -s, n * f2 * c, n * f2 * 0.0)
+    f1, f2 = (
+        -m2 / (m1 + m2) * separation,
+        m1 / (m1 + m2) * separation,
+    )  # signed distances from the barycentre
+    return (
+        f1 * c,
+        f1 * s,
+        f1 * 0.0,
+        f2 * c,
+        f2 * s,
+        f2 * 0.0,
+        n * f1 * -s,
+        n * f1 * c,
+        n * f1 * 0.0,
+        n * f2 * -s,
+        n * f2 * c,
+        n * f2 * 0.0,
+    )

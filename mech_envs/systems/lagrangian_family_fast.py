@@ -22,7 +22,6 @@ import numpy as np
 from mech_envs.fast import inline, njit, stamp
 from mech_envs.systems import sliding_wedge, spherical_pendulum
 
-
 _wedge_rates = inline(sliding_wedge.rates)
 _acceleration = inline(spherical_pendulum.acceleration)
 _onto_sphere = inline(spherical_pendulum.onto_sphere)
@@ -40,9 +39,15 @@ def _wedge_kernel(cache_key):
             for r in range(x.shape[1]):
                 x0, x1, x2, x3, a = Q[r], QD[r], XW[r], VW[r], A[r]
                 k1 = _wedge_rates(x0, x1, x2, x3, a, g_sin, cos)
-                k2 = _wedge_rates(x0 + g * k1[0], x1 + g * k1[1], x2 + g * k1[2], x3 + g * k1[3], a, g_sin, cos)
-                k3 = _wedge_rates(x0 + g * k2[0], x1 + g * k2[1], x2 + g * k2[2], x3 + g * k2[3], a, g_sin, cos)
-                k4 = _wedge_rates(x0 + h * k3[0], x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], a, g_sin, cos)
+                k2 = _wedge_rates(
+                    x0 + g * k1[0], x1 + g * k1[1], x2 + g * k1[2], x3 + g * k1[3], a, g_sin, cos
+                )
+                k3 = _wedge_rates(
+                    x0 + g * k2[0], x1 + g * k2[1], x2 + g * k2[2], x3 + g * k2[3], a, g_sin, cos
+                )
+                k4 = _wedge_rates(
+                    x0 + h * k3[0], x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], a, g_sin, cos
+                )
                 Q[r] = x0 + s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
                 QD[r] = x1 + s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
                 XW[r] = x2 + s * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
@@ -66,11 +71,32 @@ def _pendulum_kernel(cache_key):
                 x0, x1, x2, x3, x4, x5, tx, ty = X[r], Y[r], Z[r], VX[r], VY[r], VZ[r], TX[r], TY[r]
                 a = _acceleration(x0, x1, x2, x3, x4, x5, tx, ty, mass, gravity, beta, length)
                 # the stages: position rates are the velocities, velocity rates the accelerations
-                b0, b1, b2, b3, b4, b5 = x0 + g * x3, x1 + g * x4, x2 + g * x5, x3 + g * a[0], x4 + g * a[1], x5 + g * a[2]
+                b0, b1, b2, b3, b4, b5 = (
+                    x0 + g * x3,
+                    x1 + g * x4,
+                    x2 + g * x5,
+                    x3 + g * a[0],
+                    x4 + g * a[1],
+                    x5 + g * a[2],
+                )
                 b = _acceleration(b0, b1, b2, b3, b4, b5, tx, ty, mass, gravity, beta, length)
-                c0, c1, c2, c3, c4, c5 = x0 + g * b3, x1 + g * b4, x2 + g * b5, x3 + g * b[0], x4 + g * b[1], x5 + g * b[2]
+                c0, c1, c2, c3, c4, c5 = (
+                    x0 + g * b3,
+                    x1 + g * b4,
+                    x2 + g * b5,
+                    x3 + g * b[0],
+                    x4 + g * b[1],
+                    x5 + g * b[2],
+                )
                 c = _acceleration(c0, c1, c2, c3, c4, c5, tx, ty, mass, gravity, beta, length)
-                d0, d1, d2, d3, d4, d5 = x0 + h * c3, x1 + h * c4, x2 + h * c5, x3 + h * c[0], x4 + h * c[1], x5 + h * c[2]
+                d0, d1, d2, d3, d4, d5 = (
+                    x0 + h * c3,
+                    x1 + h * c4,
+                    x2 + h * c5,
+                    x3 + h * c[0],
+                    x4 + h * c[1],
+                    x5 + h * c[2],
+                )
                 d = _acceleration(d0, d1, d2, d3, d4, d5, tx, ty, mass, gravity, beta, length)
                 X[r] = x0 + s * (x3 + 2.0 * (b3 + c3) + d3)
                 Y[r] = x1 + s * (x4 + 2.0 * (b4 + c4) + d4)
@@ -79,26 +105,42 @@ def _pendulum_kernel(cache_key):
                 VY[r] = x4 + s * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
                 VZ[r] = x5 + s * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
         for r in range(x.shape[1]):
-            X[r], Y[r], Z[r], VX[r], VY[r], VZ[r] = _onto_sphere(X[r], Y[r], Z[r], VX[r], VY[r], VZ[r], length)
+            X[r], Y[r], Z[r], VX[r], VY[r], VZ[r] = _onto_sphere(
+                X[r], Y[r], Z[r], VX[r], VY[r], VZ[r], length
+            )
         return x
 
     return njit(rk4_pendulum)
 
 
 _rk4_wedge = _wedge_kernel(stamp(sliding_wedge.rates))
-_rk4_pendulum = _pendulum_kernel(stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere))
+_rk4_pendulum = _pendulum_kernel(
+    stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)
+)
 
 
-def integrate_wedge(rows: np.ndarray, controls: np.ndarray, g_sin: float, cos: float, dt: float, substeps: int) -> np.ndarray:
+def integrate_wedge(
+    rows: np.ndarray, controls: np.ndarray, g_sin: float, cos: float, dt: float, substeps: int
+) -> np.ndarray:
     """RK4 of the wedge states (B, 4) under wedge accelerations (B, 1): a new (B, 4) array."""
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
     _rk4_wedge(columns, np.ascontiguousarray(controls.T), g_sin, cos, dt, substeps)
     return np.ascontiguousarray(columns.T)
 
 
-def integrate_pendulum(rows: np.ndarray, controls: np.ndarray, mass: float, gravity: float, beta: float, length: float,
-                       dt: float, substeps: int) -> np.ndarray:
+def integrate_pendulum(
+    rows: np.ndarray,
+    controls: np.ndarray,
+    mass: float,
+    gravity: float,
+    beta: float,
+    length: float,
+    dt: float,
+    substeps: int,
+) -> np.ndarray:
     """RK4 and projection of the bob states (B, 6) under pivot torques (B, 2): a new (B, 6) array."""
     columns = np.array(rows.T, order="C")
-    _rk4_pendulum(columns, np.ascontiguousarray(controls.T), mass, gravity, beta, length, dt, substeps)
+    _rk4_pendulum(
+        columns, np.ascontiguousarray(controls.T), mass, gravity, beta, length, dt, substeps
+    )
     return np.ascontiguousarray(columns.T)

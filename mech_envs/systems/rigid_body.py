@@ -26,11 +26,13 @@ import numpy as np
 from mech_envs import fast as fast_path
 from mech_envs import rotations, validation
 from mech_envs.formula import formula
-from mech_envs.systems.base import System
 from mech_envs.systems import rigid_body_fast
+from mech_envs.systems.base import System
 
 
 # ----- components, written once (numpy arrays or one row's scalars) ----------------------------------
+# inline=True: a few multiplications each, in every row of every step (measured on HeavyTop-v0 at
+# B = 4096: 1.55 ms a step called, 1.49 ms inlined)
 @formula(inline=True)
 def kinetic_energy(w1, w2, w3, i1, i2, i3):
     """``T = ½ Σ I_i w_i²`` (J)."""
@@ -54,7 +56,11 @@ def rotate(qw, qx, qy, qz, v1, v2, v3):
     """``R(q) v``, the body vector v in the inertial frame, in :func:`mech_envs.rotations.rotate`'s
     order of operations: ``t = 2 u x v``, ``v + qw t + u x t`` with ``u = (qx, qy, qz)``."""
     t1, t2, t3 = 2.0 * (qy * v3 - qz * v2), 2.0 * (qz * v1 - qx * v3), 2.0 * (qx * v2 - qy * v1)
-    return (v1 + qw * t1) + (qy * t3 - qz * t2), (v2 + qw * t2) + (qz * t1 - qx * t3), (v3 + qw * t3) + (qx * t2 - qy * t1)
+    return (
+        (v1 + qw * t1) + (qy * t3 - qz * t2),
+        (v2 + qw * t2) + (qz * t1 - qx * t3),
+        (v3 + qw * t3) + (qx * t2 - qy * t1),
+    )
 
 
 @formula(inline=True)
@@ -105,7 +111,14 @@ class RigidBody(System):
 
     state_labels = ("qw", "qx", "qy", "qz", "w1", "w2", "w3")
 
-    def __init__(self, inertia=(0.5, 1 / 3, 0.25), mass: float = 1.0, com_distance: float = 0.0, gravity: float = 0.0, torque_frame: str = "body"):
+    def __init__(
+        self,
+        inertia=(0.5, 1 / 3, 0.25),
+        mass: float = 1.0,
+        com_distance: float = 0.0,
+        gravity: float = 0.0,
+        torque_frame: str = "body",
+    ):
         inertia = validation.finite_vector("inertia", inertia, 3)
         if np.any(inertia <= 0):
             raise ValueError(f"inertia must be positive, got {tuple(inertia)}")
@@ -123,7 +136,9 @@ class RigidBody(System):
         self.com_distance = float(validation.finite_vector("com_distance", [com_distance], 1)[0])
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
         self.torque_frame = torque_frame
-        self.control_labels = ("tau1", "tau2", "tau3") if torque_frame == "body" else ("tau_x", "tau_y", "tau_z")
+        self.control_labels = (
+            ("tau1", "tau2", "tau3") if torque_frame == "body" else ("tau_x", "tau_y", "tau_z")
+        )
         self.mgR = self.mass * self.gravity * self.com_distance  # N·m: the gravity torque scale
         self.symmetric = bool(np.isclose(inertia[0], inertia[1], rtol=1e-12, atol=0.0))
         self.vector_invariants = frozenset() if self.mgR else frozenset({"angular_momentum"})
@@ -135,7 +150,9 @@ class RigidBody(System):
         torque = control if self.torque_frame == "body" else rotations.rotate_inverse(q, control)
         if self.mgR:
             zb = self.vertical_in_body(q)
-            torque = torque + self.mgR * np.stack([zb[..., 1], -zb[..., 0], np.zeros_like(zb[..., 0])], axis=-1)
+            torque = torque + self.mgR * np.stack(
+                [zb[..., 1], -zb[..., 0], np.zeros_like(zb[..., 0])], axis=-1
+            )
         w_dot = (rotations.cross(self.inertia * w, w) + torque) / self.inertia
         return np.concatenate([rotations.kinematics(q, w), w_dot], axis=-1)
 
@@ -149,7 +166,15 @@ class RigidBody(System):
 
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
-        out = rigid_body_fast.integrate(rows, controls, self.inertia, self.mgR, self.torque_frame == "inertial", float(dt), int(substeps))
+        out = rigid_body_fast.integrate(
+            rows,
+            controls,
+            self.inertia,
+            self.mgR,
+            self.torque_frame == "inertial",
+            float(dt),
+            int(substeps),
+        )
         return out.reshape(lead + (7,))
 
     @staticmethod
@@ -172,7 +197,15 @@ class RigidBody(System):
         return potential_energy(state[..., 1], state[..., 2], self.mgR)
 
     def energy(self, state: np.ndarray) -> np.ndarray:
-        return energy(state[..., 1], state[..., 2], state[..., 4], state[..., 5], state[..., 6], *self.inertia, self.mgR)
+        return energy(
+            state[..., 1],
+            state[..., 2],
+            state[..., 4],
+            state[..., 5],
+            state[..., 6],
+            *self.inertia,
+            self.mgR,
+        )
 
     def angular_momentum(self, state: np.ndarray) -> np.ndarray:
         """Inertial angular momentum about the fixed point, ``R(q) I w`` (N·m·s), (..., 3)."""
@@ -187,7 +220,10 @@ class RigidBody(System):
         the vertical component ``L_z``, and for a symmetric top (I1 = I2) the spin ``w3``."""
         if not self.mgR:
             return {"energy": self.energy(state), "angular_momentum": self.angular_momentum(state)}
-        out = {"energy": self.energy(state), "angular_momentum_z": self.vertical_angular_momentum(state)}
+        out = {
+            "energy": self.energy(state),
+            "angular_momentum_z": self.vertical_angular_momentum(state),
+        }
         if self.symmetric:
             out["spin"] = state[..., 6]
         return out
@@ -196,5 +232,7 @@ class RigidBody(System):
         s = super().validate_state(state)
         norm = np.linalg.norm(s[:4])
         if abs(norm - 1.0) > 1e-6:
-            raise ValueError(f"state[:4] must be a unit quaternion (qw, qx, qy, qz), got |q| = {norm:.9g}")
+            raise ValueError(
+                f"state[:4] must be a unit quaternion (qw, qx, qy, qz), got |q| = {norm:.9g}"
+            )
         return s  # kept bit for bit: reset(options={"state": s}) starts exactly at s

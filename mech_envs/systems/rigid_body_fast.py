@@ -33,7 +33,11 @@ def derivative(qw, qx, qy, qz, w1, w2, w3, t1, t2, t3, i1, i2, i3, mgr, inertial
         a1 = 2.0 * (t2 * qz - t3 * qy)
         a2 = 2.0 * (t3 * qx - t1 * qz)
         a3 = 2.0 * (t1 * qy - t2 * qx)
-        t1, t2, t3 = (t1 + qw * a1) + (a2 * qz - a3 * qy), (t2 + qw * a2) + (a3 * qx - a1 * qz), (t3 + qw * a3) + (a1 * qy - a2 * qx)
+        t1, t2, t3 = (
+            (t1 + qw * a1) + (a2 * qz - a3 * qy),
+            (t2 + qw * a2) + (a3 * qx - a1 * qz),
+            (t3 + qw * a3) + (a1 * qy - a2 * qx),
+        )
     if gravity:  # the gravity torque from the vertical seen in body axes, zb = R(q)^T z
         zb1 = 2 * (qx * qz - qw * qy)
         zb2 = 2 * (qy * qz + qw * qx)
@@ -63,13 +67,63 @@ def rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, inertial, gravity):
         for r in range(x.shape[1]):
             x0, x1, x2, x3, x4, x5, x6 = X0[r], X1[r], X2[r], X3[r], X4[r], X5[r], X6[r]
             t1, t2, t3 = U0[r], U1[r], U2[r]
-            a = derivative(x0, x1, x2, x3, x4, x5, x6, t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
-            b = derivative(x0 + g * a[0], x1 + g * a[1], x2 + g * a[2], x3 + g * a[3], x4 + g * a[4], x5 + g * a[5], x6 + g * a[6],
-                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
-            c = derivative(x0 + g * b[0], x1 + g * b[1], x2 + g * b[2], x3 + g * b[3], x4 + g * b[4], x5 + g * b[5], x6 + g * b[6],
-                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
-            d = derivative(x0 + h * c[0], x1 + h * c[1], x2 + h * c[2], x3 + h * c[3], x4 + h * c[4], x5 + h * c[5], x6 + h * c[6],
-                           t1, t2, t3, i1, i2, i3, mgr, inertial, gravity)
+            a = derivative(
+                x0, x1, x2, x3, x4, x5, x6, t1, t2, t3, i1, i2, i3, mgr, inertial, gravity
+            )
+            b = derivative(
+                x0 + g * a[0],
+                x1 + g * a[1],
+                x2 + g * a[2],
+                x3 + g * a[3],
+                x4 + g * a[4],
+                x5 + g * a[5],
+                x6 + g * a[6],
+                t1,
+                t2,
+                t3,
+                i1,
+                i2,
+                i3,
+                mgr,
+                inertial,
+                gravity,
+            )
+            c = derivative(
+                x0 + g * b[0],
+                x1 + g * b[1],
+                x2 + g * b[2],
+                x3 + g * b[3],
+                x4 + g * b[4],
+                x5 + g * b[5],
+                x6 + g * b[6],
+                t1,
+                t2,
+                t3,
+                i1,
+                i2,
+                i3,
+                mgr,
+                inertial,
+                gravity,
+            )
+            d = derivative(
+                x0 + h * c[0],
+                x1 + h * c[1],
+                x2 + h * c[2],
+                x3 + h * c[3],
+                x4 + h * c[4],
+                x5 + h * c[5],
+                x6 + h * c[6],
+                t1,
+                t2,
+                t3,
+                i1,
+                i2,
+                i3,
+                mgr,
+                inertial,
+                gravity,
+            )
             X0[r] = x0 + s * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
             X1[r] = x1 + s * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
             X2[r] = x2 + s * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
@@ -104,13 +158,34 @@ def _inertial_torque_gravity(x, u, i1, i2, i3, mgr, dt, substeps):
     return rk4_columns(x, u, i1, i2, i3, mgr, dt, substeps, True, True)
 
 
-KERNELS = {(False, False): _body_torque, (False, True): _body_torque_gravity,
-           (True, False): _inertial_torque, (True, True): _inertial_torque_gravity}
+KERNELS = {
+    (False, False): _body_torque,
+    (False, True): _body_torque_gravity,
+    (True, False): _inertial_torque,
+    (True, True): _inertial_torque_gravity,
+}
 
 
-def integrate(rows: np.ndarray, controls: np.ndarray, inertia, mgr: float, inertial: bool, dt: float, substeps: int) -> np.ndarray:
+def integrate(
+    rows: np.ndarray,
+    controls: np.ndarray,
+    inertia,
+    mgr: float,
+    inertial: bool,
+    dt: float,
+    substeps: int,
+) -> np.ndarray:
     """RK4 of the rows (B, 7) under controls (B, 3): a new (B, 7) array."""
     kernel = KERNELS[(bool(inertial), mgr != 0.0)]
     columns = np.array(rows.T, order="C")  # always a copy: the kernel works in place
-    kernel(columns, np.ascontiguousarray(controls.T), inertia[0], inertia[1], inertia[2], mgr, dt, substeps)
+    kernel(
+        columns,
+        np.ascontiguousarray(controls.T),
+        inertia[0],
+        inertia[1],
+        inertia[2],
+        mgr,
+        dt,
+        substeps,
+    )
     return np.ascontiguousarray(columns.T)

@@ -59,7 +59,13 @@ class SlidingWedge(System):
     state_labels = ("q", "q_dot", "x_wedge", "v_wedge")
     control_labels = ("a_wedge",)
 
-    def __init__(self, angle: float = np.radians(30.0), incline_length: float = 2.0, gravity: float = 9.81, mass: float = 1.0):
+    def __init__(
+        self,
+        angle: float = np.radians(30.0),
+        incline_length: float = 2.0,
+        gravity: float = 9.81,
+        mass: float = 1.0,
+    ):
         self.angle = validation.in_range("angle", angle, 1e-6, np.pi / 2 - 1e-6)
         self.incline_length = validation.positive("incline_length", incline_length)
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
@@ -70,7 +76,15 @@ class SlidingWedge(System):
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``(q', q'', x_w', x_w'')`` (..., 4) for wedge accelerations (..., 1) in m/s² (:func:`rates`)."""
-        parts = rates(state[..., 0], state[..., 1], state[..., 2], state[..., 3], control[..., 0], self.g_sin, self.cos)
+        parts = rates(
+            state[..., 0],
+            state[..., 1],
+            state[..., 2],
+            state[..., 3],
+            control[..., 0],
+            self.g_sin,
+            self.cos,
+        )
         return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
     def fast_integrator(self):
@@ -78,16 +92,22 @@ class SlidingWedge(System):
         return self._integrate_fast if fast_path.numba is not None else None
 
     def _integrate_fast(self, state, control, dt, substeps):
-        from mech_envs.systems import lagrangian_family_fast  # here: that module imports this one's rates
+        from mech_envs.systems import (
+            lagrangian_family_fast,
+        )  # here: that module imports this one's rates
 
         rows, controls, lead = fast_path.as_rows(state, control, 1)
-        out = lagrangian_family_fast.integrate_wedge(rows, controls, self.g_sin, self.cos, float(dt), int(substeps))
+        out = lagrangian_family_fast.integrate_wedge(
+            rows, controls, self.g_sin, self.cos, float(dt), int(substeps)
+        )
         return out.reshape(lead + (4,))
 
     def ball_position(self, state: np.ndarray) -> np.ndarray:
         """The ball's (x, y) in the floor frame (..., 2), m."""
         q = state[..., 0]
-        return np.stack([state[..., 2] + q * np.cos(self.angle), self.height - q * np.sin(self.angle)], axis=-1)
+        return np.stack(
+            [state[..., 2] + q * np.cos(self.angle), self.height - q * np.sin(self.angle)], axis=-1
+        )
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """The ball's energy in the floor frame (J): :func:`energies`."""
@@ -99,5 +119,14 @@ class SlidingWedge(System):
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """``energy`` (floor frame, a diagnostic) and ``wedge_frame_energy`` (conserved at a = 0)."""
-        energy, wedge_frame = energies(state[..., 0], state[..., 1], state[..., 3], self.mass, self.gravity, self.height, self.sin, self.cos)
+        energy, wedge_frame = energies(
+            state[..., 0],
+            state[..., 1],
+            state[..., 3],
+            self.mass,
+            self.gravity,
+            self.height,
+            self.sin,
+            self.cos,
+        )
         return {"energy": energy, "wedge_frame_energy": wedge_frame}

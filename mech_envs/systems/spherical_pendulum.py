@@ -51,7 +51,14 @@ def acceleration(x, y, z, vx, vy, vz, tau_x, tau_y, mass, gravity, beta, length)
     k = 1.0 / (mass * r2)
     fx, fy, fz = tau_y * z * k, -tau_x * z * k, (tau_x * y - tau_y * x) * k
     rv = x * vx + y * vy + z * vz
-    tension = (vx * vx + vy * vy + vz * vz - gravity * z + 2.0 * beta * rv + 0.5 * beta * beta * (r2 - length**2)) / r2
+    tension = (
+        vx * vx
+        + vy * vy
+        + vz * vz
+        - gravity * z
+        + 2.0 * beta * rv
+        + 0.5 * beta * beta * (r2 - length**2)
+    ) / r2
     return fx - tension * x, fy - tension * y, fz - tension * z - gravity
 
 
@@ -86,7 +93,9 @@ def constraint_error(x, y, z, length):
 def energies(x, y, z, vx, vy, vz, mass, gravity, length):
     """``(energy, L_z)``: ``½ m |v|² + m g (l + z)`` (J, zero hanging at rest, as the notes'
     ``V = m g l (1 + cos θ)``) and ``L_z = m (x v_y - y v_x)`` (N·m·s); both conserved at zero torque."""
-    return 0.5 * mass * ((vx * vx + vy * vy) + vz * vz) + mass * gravity * (length + z), mass * (x * vy - y * vx)
+    return 0.5 * mass * ((vx * vx + vy * vy) + vz * vz) + mass * gravity * (length + z), mass * (
+        x * vy - y * vx
+    )
 
 
 class SphericalPendulum(System):
@@ -100,7 +109,13 @@ class SphericalPendulum(System):
     state_labels = ("x", "y", "z", "vx", "vy", "vz")
     control_labels = ("tau_x", "tau_y")
 
-    def __init__(self, mass: float = 1.0, length: float = 1.0, gravity: float = 9.81, stabilization: float = 10.0):
+    def __init__(
+        self,
+        mass: float = 1.0,
+        length: float = 1.0,
+        gravity: float = 9.81,
+        stabilization: float = 10.0,
+    ):
         self.mass = validation.positive("mass", mass)
         self.length = validation.positive("length", length)
         self.gravity = validation.positive("gravity", gravity, allow_zero=True)
@@ -109,7 +124,20 @@ class SphericalPendulum(System):
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
         """``(v, r'')`` of shape (..., 6) for pivot torques (..., 2) in N·m (:func:`acceleration`)."""
         x, y, z, vx, vy, vz = (state[..., i] for i in range(6))
-        ax, ay, az = acceleration(x, y, z, vx, vy, vz, control[..., 0], control[..., 1], self.mass, self.gravity, self.stabilization, self.length)
+        ax, ay, az = acceleration(
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
+            control[..., 0],
+            control[..., 1],
+            self.mass,
+            self.gravity,
+            self.stabilization,
+            self.length,
+        )
         return np.stack(np.broadcast_arrays(vx, vy, vz, ax, ay, az), axis=-1)
 
     def project(self, state: np.ndarray) -> np.ndarray:
@@ -121,11 +149,21 @@ class SphericalPendulum(System):
         return self._integrate_fast if fast_path.numba is not None else None
 
     def _integrate_fast(self, state, control, dt, substeps):
-        from mech_envs.systems import lagrangian_family_fast  # here: that module imports this one's equations
+        from mech_envs.systems import (
+            lagrangian_family_fast,
+        )  # here: that module imports this one's equations
 
         rows, controls, lead = fast_path.as_rows(state, control, 2)
-        out = lagrangian_family_fast.integrate_pendulum(rows, controls, self.mass, self.gravity, self.stabilization, self.length,
-                                                        float(dt), int(substeps))
+        out = lagrangian_family_fast.integrate_pendulum(
+            rows,
+            controls,
+            self.mass,
+            self.gravity,
+            self.stabilization,
+            self.length,
+            float(dt),
+            int(substeps),
+        )
         return out.reshape(lead + (6,))
 
     # ----- geometry and invariants (the component formulas above, on arrays) -------------------
@@ -151,7 +189,9 @@ class SphericalPendulum(System):
 
     def invariants(self, state: np.ndarray) -> dict[str, np.ndarray]:
         """Conserved with zero torque: energy and ``L_z`` (φ is cyclic; ``p_φ = L_z``)."""
-        energy, lz = energies(*(state[..., i] for i in range(6)), self.mass, self.gravity, self.length)
+        energy, lz = energies(
+            *(state[..., i] for i in range(6)), self.mass, self.gravity, self.length
+        )
         return {"energy": energy, "angular_momentum_z": lz}
 
     def constraint_error(self, state: np.ndarray) -> np.ndarray:
@@ -162,7 +202,11 @@ class SphericalPendulum(System):
         s = super().validate_state(state)
         r, v = s[:3], s[3:]
         if abs(np.linalg.norm(r) - self.length) > 1e-6 * self.length:
-            raise ValueError(f"state[:3] must lie on the sphere |r| = length = {self.length}, got |r| = {np.linalg.norm(r):.9g}")
+            raise ValueError(
+                f"state[:3] must lie on the sphere |r| = length = {self.length}, got |r| = {np.linalg.norm(r):.9g}"
+            )
         if abs(r @ v) > 1e-6 * self.length * max(1.0, np.linalg.norm(v)):
-            raise ValueError(f"state[3:] (the velocity) must be tangent to the sphere, r·v = 0; got r·v = {r @ v:.3g}")
+            raise ValueError(
+                f"state[3:] (the velocity) must be tangent to the sphere, r·v = 0; got r·v = {r @ v:.3g}"
+            )
         return s

@@ -34,7 +34,12 @@ def single(env_id: str, seed: int) -> dict[str, np.ndarray]:
     steps = STEPS.get(env_id, DEFAULT_STEPS)
     actions = _actions(env_id, steps, env.action_space.shape[0], seed)
     obs, info = env.reset(seed=seed)
-    record: dict[str, list] = {"obs": [obs], "reward": [0.0], "terminated": [False], "truncated": [False]}
+    record: dict[str, list] = {
+        "obs": [obs],
+        "reward": [0.0],
+        "terminated": [False],
+        "truncated": [False],
+    }
     infos = [info]
     for a in actions:
         obs, reward, terminated, truncated, info = env.step(a)
@@ -58,12 +63,23 @@ def vector(env_id: str, seed: int) -> dict[str, np.ndarray]:
     envs = gym.make_vec(env_id, num_envs=VECTOR_ENVS, vectorization_mode="vector_entry_point")
     actions = _actions(env_id, VECTOR_STEPS, envs.single_action_space.shape[0], seed + 7)
     obs, info = envs.reset(seed=seed)
-    rows = {"obs": [obs], "reward": [np.zeros(VECTOR_ENVS)], "terminated": [np.zeros(VECTOR_ENVS, bool)],
-            "truncated": [np.zeros(VECTOR_ENVS, bool)]}
+    rows = {
+        "obs": [obs],
+        "reward": [np.zeros(VECTOR_ENVS)],
+        "terminated": [np.zeros(VECTOR_ENVS, bool)],
+        "truncated": [np.zeros(VECTOR_ENVS, bool)],
+    }
     infos = [info]
     for a in actions:
-        obs, reward, terminated, truncated, info = envs.step(np.broadcast_to(a, (VECTOR_ENVS, a.size)) * (1 - 0.2 * np.arange(VECTOR_ENVS))[:, None])
-        for key, value in (("obs", obs), ("reward", reward), ("terminated", terminated), ("truncated", truncated)):
+        obs, reward, terminated, truncated, info = envs.step(
+            np.broadcast_to(a, (VECTOR_ENVS, a.size)) * (1 - 0.2 * np.arange(VECTOR_ENVS))[:, None]
+        )
+        for key, value in (
+            ("obs", obs),
+            ("reward", reward),
+            ("terminated", terminated),
+            ("truncated", truncated),
+        ):
             rows[key].append(value)
         infos.append(info)
     out = {k: np.asarray(v) for k, v in rows.items()}
@@ -75,7 +91,12 @@ def _store_infos(out: dict, infos: list[dict]) -> None:
     """Every info key as one float64 array over the steps (NaN where a step lacks it) and its presence."""
     for k in sorted({k for i in infos for k in i}):
         shape = next(np.shape(i[k]) for i in infos if k in i)
-        out[f"info/{k}"] = np.array([np.asarray(i[k], dtype=np.float64) if k in i else np.full(shape, np.nan) for i in infos])
+        out[f"info/{k}"] = np.array(
+            [
+                np.asarray(i[k], dtype=np.float64) if k in i else np.full(shape, np.nan)
+                for i in infos
+            ]
+        )
         out[f"has/{k}"] = np.array([k in i for i in infos])
     out["info_order"] = np.array(["|".join(i.keys()) for i in infos])
 
