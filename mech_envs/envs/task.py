@@ -319,13 +319,25 @@ def reference_step(env, integrate=None) -> CompiledStep:
         return np.ascontiguousarray(x.T)
 
     return CompiledStep(
-        step,
-        begin,
+        _quiet(step),
+        _quiet(begin),
         pack_record(env),
         f.output_layout,
-        build if f.initial_state is not None else None,
-        report_rows,
+        _quiet(build) if f.initial_state is not None else None,
+        _quiet(report_rows),
     )
+
+
+def _quiet(function):
+    """``function`` under numpy's silence on overflow and invalid values, as the compiled driver
+    computes (numpy's error model without warnings): a step that overflows is a numerically bad
+    step, which the driver reports, not a warning."""
+
+    def quiet(*args):
+        with np.errstate(all="ignore"):
+            return function(*args)
+
+    return quiet
 
 
 # ----- the compiled driver (numba) ---------------------------------------------------------------
@@ -347,7 +359,9 @@ def _compile(f, env):
     """The kernels of one task class, tried once on a row of its own start (so that a formula that
     does not compile is found here, not in the middle of an episode)."""
     layout = env.layout
-    kernels = _kernels(f, layout, env.system.control_dim, stamp_of(source_modules(f)))
+    kernels = _kernels(
+        f, layout, env.system.control_dim, stamp_of(source_modules(f)), _name_of(type(env))
+    )
     try:
         record = pack_record(env)
         out = np.zeros((layout.output_layout().width, 1))
@@ -371,7 +385,12 @@ def _compile(f, env):
     return kernels
 
 
-def _kernels(f, layout, control_dim, cache_key):
+def _name_of(cls) -> str:
+    """A task class's name as its kernels carry it (an identifier)."""
+    return "".join(c if c.isalnum() else "_" for c in f"{cls.__module__}_{cls.__qualname__}")
+
+
+def _kernels(f, layout, control_dim, cache_key, name="task"):
     """The generic per-row driver with ``f``'s formulas inlined (closures: numba keys the disk cache
     on their cells, ``cache_key`` among them, see :func:`mech_envs.fast.stamp`)."""
     rows = _Rows(layout)
@@ -402,7 +421,9 @@ def _kernels(f, layout, control_dim, cache_key):
     state_dim, first_term, last_term = layout.state._size, terms.start, terms.stop
     nan = np.nan
 
-    @formula  # not a numba dispatcher: numba keys the disk cache on a pickle of the kernels' closure
+    # inlined: the driver's own bookkeeping, small, and a call here cost ~10 % of a vector step; a
+    # formula, not a numba dispatcher: numba keys the disk cache on a pickle of the kernels' closure
+    @formula(inline=True)
     def report(x, m, start, terminated, p, out):
         v = out[invariants]
         task_invariants(x, p, v)
@@ -490,7 +511,13 @@ def _kernels(f, layout, control_dim, cache_key):
             initial_state(draws[r], p, states[r])
         return states
 
-    njit = fast_path.njit
+    def njit(kernel):
+        # Each task class's kernels under names of their own: numba names a cached kernel's
+        # environment after its qualified name, and kernels of two classes compiled in separate
+        # processes and loaded into one shared an environment (a crash: 'descr' is NULL).
+        kernel.__qualname__ = kernel.__name__ = f"{name}_{kernel.__name__}"
+        return fast_path.njit(kernel)
+
     return (
         njit(step),
         njit(begin),
@@ -530,6 +557,9 @@ def _rk4_of(rates, layout):
                 for j in range(n):
                     xr[j] = xr[j] + sixth * (k[0, j] + 2.0 * (k[1, j] + k[2, j]) + k[3, j])
 
+    integrate.__qualname__ = integrate.__name__ = "rk4_of_" + "".join(
+        c if c.isalnum() else "_" for c in f"{rates.__module__}_{rates.__qualname__}"
+    )
     integrate = fast_path.njit(integrate)
 
     def advance(x, u, p):

@@ -22,7 +22,19 @@ P = fields(
 )
 # the episode's Δv and worst distance, and the task's reading of the current state (reading): kept so
 # that the reward, terminal, info and observe formulas read it rather than computing it again
-M = fields("delta_v", "distance_from_l1", "collided", "worst_distance", "dx", "dy", "dz", "dvx", "dvy", "dvz", name="Memory")
+M = fields(
+    "delta_v",
+    "distance_from_l1",
+    "collided",
+    "worst_distance",
+    "dx",
+    "dy",
+    "dz",
+    "dvx",
+    "dvy",
+    "dvz",
+    name="Memory",
+)
 T = fields("held", "fuel", name="Terms")
 I = fields("distance_from_l1", "delta_v", "collided", "is_success", name="Info")  # noqa: E741
 O = fields(("position", 3), ("velocity", 3), name="Observation")
