@@ -119,8 +119,10 @@ def time_vector(
 
 
 MEMORY_SCRIPT = """
-import resource, sys, time
+import importlib, resource, sys, time
 import gymnasium as gym, numpy as np, mech_envs
+if len(sys.argv) > 3:  # a user's system: the module that registers it
+    importlib.import_module(sys.argv[3])
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 envs = gym.make_vec(sys.argv[1], num_envs=int(sys.argv[2]))
 envs.reset(seed=0)
@@ -136,7 +138,14 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, before, rate)
 def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
     """Peak resident MiB of a fresh process holding a stepped vector env, that of the imports alone, and its rate."""
     out = subprocess.run(
-        [sys.executable, "-c", MEMORY_SCRIPT, env_id, str(num_envs)],
+        [
+            sys.executable,
+            "-c",
+            MEMORY_SCRIPT,
+            env_id,
+            str(num_envs),
+            *([USER_SYSTEMS[env_id]] if env_id in USER_SYSTEMS else []),
+        ],
         capture_output=True,
         text=True,
         check=True,
