@@ -5,6 +5,11 @@ and count the Δv spent (:func:`capped_thrust`, :func:`spent`); the two Earth-Mo
 (:class:`EarthMoonTask`) also share the three-body state, the thrust along the co-rotating axes,
 the collision and close-encounter tests and the N-body invariants.  The physics is
 :mod:`mech_envs.systems.gravitation`, its equations :mod:`mech_envs.systems.gravitation_formulas`.
+
+The helpers here read records, and are inlined into their callers (``formula(inline=True)``: a
+compiled call that passes an array pays its reference counting); the arithmetic they hand the
+records' numbers to is compiled once and called (the module docstring of
+:mod:`~mech_envs.systems.gravitation_formulas` says why).
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ class ThrustTask(MechEnv):
         return self.trail_point(states) if len(states) else np.zeros((0, 3))
 
 
-@formula
+@formula(inline=True)
 def capped_thrust(a):
     """The action with its norm capped at 1 (the thrust direction times the fraction), and the
     fraction ``|thrust| / max_thrust = min(|action|, 1)``."""
@@ -63,14 +68,14 @@ def capped_thrust(a):
     return ax / scale, ay / scale, az / scale, np.minimum(size, 1.0)
 
 
-@formula
+@formula(inline=True)
 def thrust_fraction(a):
     """``|thrust| / max_thrust = min(|action|, 1)`` (:func:`capped_thrust`'s)."""
     ax, ay, az = get3(a, A.thrust)
     return np.minimum(norm3(ax, ay, az), 1.0)
 
 
-@formula
+@formula(inline=True)
 def spent(delta_v, a, max_thrust, dt):
     """The episode's Δv after a step of action ``a``: ``+ max_thrust · min(|action|, 1) · dt``."""
     return delta_v + max_thrust * thrust_fraction(a) * dt
@@ -124,25 +129,25 @@ def _restricted(masses) -> bool:
         return True
 
 
-@formula
+@formula(inline=True)
 def frame(x, p):
     """The co-rotating frame of the Earth and the Moon (:func:`~mech_envs.systems.gravitation_formulas.primaries_frame`)."""
     return primaries_frame(x, 3, p[P.earth_mass], p[P.moon_mass])
 
 
-@formula
+@formula(inline=True)
 def synodic_craft(x, p):
     """The craft's position and velocity in the co-rotating frame (barycentric)."""
     return synodic_coordinates(x, CRAFT, 3, frame(x, p))
 
 
-@formula
+@formula(inline=True)
 def jacobi(x, p):
     """The craft's Jacobi constant (:func:`~mech_envs.systems.gravitation_formulas.jacobi_integral`)."""
     return jacobi_integral(x, frame(x, p), p[P.gm_earth], p[P.gm_moon])
 
 
-@formula
+@formula(inline=True)
 def _body(x, body, ok, stand_in):
     """A body's position and velocity where ``ok``, else ``stand_in`` for each (no arithmetic on what
     is not finite: numpy would warn of it)."""
@@ -158,7 +163,7 @@ def _body(x, body, ok, stand_in):
     )
 
 
-@formula
+@formula(inline=True)
 def closest_approaches(x, p, ok):
     """The craft's closest expected approach to the Earth and to the Moon within ``dt``, on the two-body
     conic about each (a radial stand-in where not ``ok``)."""
@@ -174,7 +179,7 @@ def closest_approaches(x, p, ok):
     return earth, moon
 
 
-@formula
+@formula(inline=True)
 def collided(x, p):
     """Inside a primary now, or on a two-body conic that plunges into it before the next step."""
     earth, moon = closest_approaches(x, p, True)
@@ -273,7 +278,7 @@ class EarthMoonTask(ThrustTask):
         v[V.jacobi_constant] = jacobi(x, p)
 
 
-@formula
+@formula(inline=True)
 def nbody_invariants(x, p, v):
     """Energy, linear and angular momentum of the three bodies (``NBody.invariants``)."""
     masses = (p[P.earth_mass], p[P.moon_mass], p[P.craft_mass])

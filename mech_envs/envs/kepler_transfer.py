@@ -95,13 +95,13 @@ def check_orbit(name, orbit):
     return float(a), float(e)
 
 
-@formula
+@formula(inline=True)
 def osculating(x, p):
     """The osculating conic of a state (:func:`~mech_envs.systems.gravitation_formulas.conic_elements`)."""
     return conic_elements(x[X.x], x[X.y], x[X.z], x[X.vx], x[X.vy], x[X.vz], p[P.gamma], p[P.dt])
 
 
-@formula
+@formula(inline=True)
 def radial_direction(x):
     """The craft's radial unit vector in the ecliptic, ``(cos, sin)`` (``(1, 0)`` on the z axis); the
     along-track direction is ``(-sin, cos, 0)``, the normal ẑ."""
@@ -111,26 +111,26 @@ def radial_direction(x):
     return where(axis, x[X.x] / safe, 1.0), where(axis, x[X.y] / safe, 0.0)
 
 
-@formula
+@formula(inline=True)
 def inverse_a(x, c, p):
     """``1 / a = 2/r - v²/γ`` (finite for every orbit) of a state and its conic ``c``."""
     return 2.0 / c.r - ((x[X.vx] * x[X.vx] + x[X.vy] * x[X.vy]) + x[X.vz] * x[X.vz]) / p[P.gamma]
 
 
-@formula
+@formula(inline=True)
 def potential_of(inverse, e, p):
     """``Φ = -shaping_scale (|a*/a - 1| + |e - e*|)`` of ``1/a`` and e."""
     return -p[P.shaping_scale] * (np.abs(p[P.target_a] * inverse - 1.0) + np.abs(e - p[P.target_e]))
 
 
-@formula
+@formula(inline=True)
 def potential(x, p):
     """Φ of a state."""
     c = osculating(x, p)
     return potential_of(inverse_a(x, c, p), c.e, p)
 
 
-@formula
+@formula(inline=True)
 def outcome(x, m, p):
     """The task's reading of a state into the memory: osculating a and e, success, falling into the Sun
     (inside its floor now, or on a conic that plunges below it before the next step), escape."""

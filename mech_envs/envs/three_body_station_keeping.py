@@ -43,14 +43,14 @@ D = fields(
 )  # uniform draws in [0, 1)
 
 
-@formula
+@formula(inline=True)
 def offset(x, p):
     """The craft's co-rotating position and velocity relative to L1, physical units."""
     sx, sy, sz, svx, svy, svz = common.synodic_craft(x, p)
     return sx - p[P.l1_x], sy, sz, svx, svy, svz
 
 
-@formula
+@formula(inline=True)
 def reading(x, m, p):
     """The task's reading of a state into the memory: the offset from L1, its distance, the collision test."""
     dx, dy, dz, dvx, dvy, dvz = offset(x, p)
@@ -59,7 +59,7 @@ def reading(x, m, p):
     m[M.collided] = common.collided(x, p)
 
 
-@formula
+@formula(inline=True)
 def noise(u, size):
     """A uniform draw ``u`` in [0, 1) as a uniform offset in [-size, size) (as ``rng.uniform`` computes it)."""
     return -size + (size - -size) * u

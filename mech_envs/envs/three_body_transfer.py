@@ -77,7 +77,7 @@ def check_jacobi_target(name, value):
     return None if value is None else float(validation.finite_vector(name, [value], 1)[0])
 
 
-@formula
+@formula(inline=True)
 def moon_relative(x, p):
     """The craft's distance from the Moon and its two-body energy about it, ``½|v - v_M|² - G m2 / d``."""
     cx, cy, cz = position(x, common.CRAFT)
@@ -89,20 +89,20 @@ def moon_relative(x, p):
     return d, 0.5 * ((ux * ux + uy * uy) + uz * uz) - p[P.gm_moon] / d
 
 
-@formula
+@formula(inline=True)
 def escaped(x, f, p):
     """More than ``escape_distance`` from the primaries' barycentre (the origin of the frame ``f``)."""
     cx, cy, cz = position(x, common.CRAFT)
     return norm3(cx - f.ox, cy - f.oy, cz - f.oz) > p[P.escape_distance]
 
 
-@formula
+@formula(inline=True)
 def is_capture(distance, energy, p):
     """Within ``capture_radius`` of the Moon and bound to it (two-body energy < 0)."""
     return np.logical_and(distance < p[P.capture_radius], energy < 0)
 
 
-@formula
+@formula(inline=True)
 def potential(distance, jacobi, p):
     """``Φ = -shaping_scale · min(d_Moon, 2) - jacobi_scale · max(C - C*, 0)``."""
     return -p[P.shaping_scale] * np.minimum(distance, 2.0) - p[P.jacobi_scale] * np.maximum(
@@ -110,7 +110,7 @@ def potential(distance, jacobi, p):
     )
 
 
-@formula
+@formula(inline=True)
 def reading(x, m, p):
     """The task's reading of a state into the memory: distance and two-body energy about the Moon,
     the collision and escape tests, the Jacobi constant and the co-rotating position and velocity."""

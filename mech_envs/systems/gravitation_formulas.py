@@ -2,9 +2,14 @@
 
 Plain arithmetic on components: the systems' numpy methods call these on arrays (one array per
 component), and the gravitation tasks' compiled driver runs the very same functions on one row's
-scalars (each compiled once and called, not
-inlined into every caller's IR, which made the three-body kernels' compile take minutes).  The order of operations is the one the numpy methods had (``(x² + y²) + z²``,
-``cross``, ``einsum`` over three terms left to right), so the bits are the same on both paths.
+scalars.  The order of operations is the one the numpy methods had (``(x² + y²) + z²``, ``cross``,
+``einsum`` over three terms left to right), so the bits are the same on both paths.
+
+Compiled, the large formulas take and give scalars (and frames, tuples of scalars) and are compiled
+once and called (inlining their IR into every caller made the three-body kernels' compile take
+minutes); the small ones that read a record (:func:`position`, :func:`velocity`, the N-body sums)
+are inlined (``formula(inline=True)``): a compiled call that passes an array pays its reference
+counting, and the three-body vector step was ~25% slower with them called.
 
 A state record ``s`` holds the components first: ``s[k]`` is component ``k`` (an array over the
 batch, or a scalar); an N-body state is ``(r_1, ..., r_N, v_1, ..., v_N)``, so body ``i``'s position
@@ -34,13 +39,13 @@ def cross3(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@formula
+@formula(inline=True)
 def position(s, body):
     """Body ``body``'s position in an N-body state record."""
     return get3(s, 3 * body)
 
 
-@formula
+@formula(inline=True)
 def velocity(s, body, n_bodies):
     """Body ``body``'s velocity in an N-body state record of ``n_bodies``."""
     return get3(s, 3 * (n_bodies + body))
@@ -112,10 +117,7 @@ def too_coarse(separation, gm, h, limit):
 
 
 # ----- N bodies ------------------------------------------------------------------------------------
-# The larger formulas take and give scalars (and frames, tuples of scalars): a compiled call that passes a
-# record (an array) pays its reference counting, ~50 ns a call; the formulas that read the records
-# are inlined.
-@formula
+@formula(inline=True)
 def kinetic_energy(s, masses):
     """``Σ ½ m_i |v_i|²`` (``masses``: a tuple, its length the number of bodies)."""
     n = len(masses)
@@ -126,7 +128,7 @@ def kinetic_energy(s, masses):
     return 0.5 * total
 
 
-@formula
+@formula(inline=True)
 def potential_energy(s, masses, g):
     """``-G Σ_{i<j} m_i m_j / |r_i - r_j|``, over the pairs in order (i, j ascending); pairs with a
     massless body do not interact and are skipped."""
@@ -142,7 +144,7 @@ def potential_energy(s, masses, g):
     return -g * total
 
 
-@formula
+@formula(inline=True)
 def momenta(s, masses):
     """The linear momentum ``Σ m_i v_i`` and the angular momentum ``Σ m_i r_i x v_i`` about the origin."""
     n = len(masses)
