@@ -11,9 +11,8 @@ holds every kernel to it at 1e-12.
 
 Kernels: systems/rigid_body_fast.py (RigidBody), systems/lagrangian_family_fast.py (SlidingWedge,
 SphericalPendulum: they inline the systems' own component functions, so the equations exist once),
-systems/gravitation_fast.py (TwoBody, NBody, and the conic and synodic frame the gravitation tasks
-read every step).  The tasks' whole steps and resets: envs/*_fast.py (:mod:`mech_envs.envs.compiled`),
-which call the systems' kernels for their substeps.
+systems/gravitation_fast.py (TwoBody, NBody).  The tasks' whole steps and resets are the task
+layer's compiled driver (:mod:`mech_envs.envs.task`), which calls these kernels for its substeps.
 
 Giving another system a fast path: override ``System.fast_integrator()`` to return a callable
 ``(state, control, dt, substeps) -> new state`` batched over leading axes (``as_rows`` flattens them),
