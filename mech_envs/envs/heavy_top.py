@@ -20,7 +20,7 @@ from mech_envs.envs.rigid_body_common import (
     step_too_coarse,
     vector_of,
 )
-from mech_envs.envs.task import Argument, TaskLayout, fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula, where
 from mech_envs.render.rigid_body import draw_top
 from mech_envs.systems import rigid_body_fast as body
@@ -233,8 +233,7 @@ class HeavyTopEnv(MechEnv):
             "0.2 M g R",
         ),
         Argument("action_cost", 0.01, "weight of ``|action|²``", validation.at_least_zero),
-        Argument("dt", 0.005, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.005),
     )
     layout = TaskLayout(
         state=X,

@@ -20,7 +20,7 @@ from mech_envs.envs.rigid_body_common import (
     unit_quaternion,
     vector_of,
 )
-from mech_envs.envs.task import Argument, TaskLayout, fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula, norm3
 from mech_envs.systems import rigid_body_fast as body
 from mech_envs.systems.rigid_body import RigidBody
@@ -164,8 +164,7 @@ class IntermediateAxisEnv(FreeBodyTask):
             "``|w| / spin_rate`` below which the episode terminates",
             validation.within(0.0, 1.0),
         ),
-        Argument("dt", 0.1, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.1),
     )
     layout = TaskLayout(
         state=X,

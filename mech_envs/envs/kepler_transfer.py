@@ -13,7 +13,7 @@ import numpy as np
 
 from mech_envs import validation
 from mech_envs.envs.gravitation_common import TAU, ThrustTask, capped_thrust, spent, thrust_fraction
-from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, state_fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, state_fields, timing
 from mech_envs.formula import all_finite, formula, put3, where
 from mech_envs.render.gravitation import draw_heliocentric, ellipse_points
 from mech_envs.systems import gravitation_fast as kernels
@@ -266,8 +266,7 @@ class KeplerTransferEnv(ThrustTask):
             "terminal penalty of falling into the Sun or escaping",
             validation.at_least_zero,
         ),
-        Argument("dt", 0.01, "control period, yr", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.01, "control period, yr"),
     )
     layout = TaskLayout(
         state=X,

@@ -21,7 +21,7 @@ import sympy as sp
 from mech_envs import validation
 from mech_envs.envs import task as task_layer
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.task import Argument, TaskLayout, fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula, where
 from mech_envs.lagrangian import LagrangianModel
 from mech_envs.render.canvas import Canvas
@@ -190,8 +190,7 @@ class LagrangianEnv(MechEnv):
             "episode length (the env truncates itself)",
             validation.integer(1),
         ),
-        Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.05),
     )
 
     def __new__(cls, *args, **kwargs):

@@ -19,7 +19,7 @@ from mech_envs.envs.rigid_body_common import (
     unit_quaternion,
     vector_of,
 )
-from mech_envs.envs.task import Argument, TaskLayout, fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula
 from mech_envs.systems import rigid_body_fast as body
 from mech_envs.systems.rigid_body import RigidBody
@@ -105,8 +105,7 @@ class NutationDampingEnv(FreeBodyTask):
             "transverse rate / spin_rate counted as damped",
             validation.at_least_zero,
         ),
-        Argument("dt", 0.1, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.1),
     )
     layout = TaskLayout(
         state=X,

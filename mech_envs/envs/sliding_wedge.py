@@ -11,7 +11,7 @@ import numpy as np
 
 from mech_envs import validation
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields, timing
 from mech_envs.formula import formula
 from mech_envs.render.lagrangian_family import draw_wedge
 from mech_envs.systems import lagrangian_family_fast as kernels
@@ -121,8 +121,7 @@ class SlidingWedgeEnv(MechEnv):
             validation.at_least_zero,
         ),
         Argument("action_cost", 0.01, "weight of action² in the reward", validation.at_least_zero),
-        Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.05),
     )
     layout = TaskLayout(
         state=X,

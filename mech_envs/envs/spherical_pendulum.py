@@ -11,7 +11,7 @@ import numpy as np
 
 from mech_envs import rotations, validation
 from mech_envs.envs.base import MechEnv
-from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields
+from mech_envs.envs.task import Argument, TaskLayout, fields, state_fields, timing
 from mech_envs.formula import all_finite, formula
 from mech_envs.render.lagrangian_family import draw_spherical_pendulum
 from mech_envs.systems import lagrangian_family_fast as kernels
@@ -122,8 +122,7 @@ class SphericalPendulumEnv(MechEnv):
         Argument(
             "initial_rate", 0.5, "initial angular velocity scale, rad/s", validation.at_least_zero
         ),
-        Argument("dt", 0.05, "control period, s", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.05),
         Argument(
             "trail_length",
             40,

@@ -110,6 +110,19 @@ class Argument:
         return f"| {self.name} | {default} | {self.meaning} |"
 
 
+def timing(
+    dt: float, period: str = "control period, s", substeps: int = 10
+) -> tuple[Argument, Argument]:
+    """The two arguments every task has: ``dt`` (its control period, meaning ``period``) and
+    ``substeps`` (RK4 steps per control step)."""
+    from mech_envs import validation
+
+    return (
+        Argument("dt", dt, period, validation.greater_than_zero),
+        Argument("substeps", substeps, "RK4 steps per control step", validation.integer(1)),
+    )
+
+
 def arguments_table(arguments) -> str:
     """The docstring's Arguments table, generated from the declarations (plus ``render_mode``)."""
     rows = ["| Argument | Default | Meaning |", "|----------|---------|---------|"]

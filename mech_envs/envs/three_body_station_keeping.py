@@ -12,7 +12,7 @@ import numpy as np
 from mech_envs import validation
 from mech_envs.envs import gravitation_common as common
 from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, TAU, EarthMoonTask, V, X, frame
-from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record
+from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, timing
 from mech_envs.formula import formula, get3, norm3, put3
 from mech_envs.render.gravitation import draw_synodic
 from mech_envs.systems.gravitation_formulas import inertial_coordinates, primaries_on_circle
@@ -165,8 +165,7 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
         Argument(
             "fuel_weight", 0.25, "reward per unit thrust fraction", validation.within(0.0, 0.5)
         ),
-        Argument("dt", 0.05, "control period (≈ 5.2 h)", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.05, "control period (≈ 5.2 h)"),
     )
     layout = TaskLayout(
         state=X,

@@ -12,7 +12,7 @@ import numpy as np
 from mech_envs import validation
 from mech_envs.envs import gravitation_common as common
 from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, EarthMoonTask, V, X
-from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record
+from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, timing
 from mech_envs.formula import formula, norm3, put3, where
 from mech_envs.render.gravitation import draw_synodic
 from mech_envs.systems.gravitation import collinear_lagrange_points
@@ -260,8 +260,7 @@ class ThreeBodyTransferEnv(EarthMoonTask):
         Argument(
             "failure_penalty", 25.0, "penalty of a collision or an escape", validation.at_least_zero
         ),
-        Argument("dt", 0.02, "control period (≈ 2.1 h)", validation.greater_than_zero),
-        Argument("substeps", 10, "RK4 steps per control step", validation.integer(1)),
+        *timing(0.02, "control period (≈ 2.1 h)"),
     )
     layout = TaskLayout(
         state=X,
