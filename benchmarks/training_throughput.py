@@ -69,19 +69,22 @@ def classic_model(env_id: str, native: bool, seed: int = 0) -> PPO:
 
 def entry_model(env_id: str, seed: int = 0, key: str | None = None) -> PPO:
     """The PPO entry ``key`` (default: the id's own), built as ``training.train`` builds it on
-    ``env_id`` (native envs, VecNormalize)."""
+    ``env_id`` (native envs, VecNormalize), with the entry's callbacks (``model.entry_callbacks``,
+    which :func:`timed_learn` passes to ``learn``)."""
     hp = entry(env_id, key)
     venv = VecMonitor(make_vec_env(env_id, int(hp.get("n_envs", 1)), seed, {}, "native"))
     norm = hyperparams.normalize_kwargs(hp)
     if norm is not None:
         venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
-    return PPO(
+    model = PPO(
         hp.get("policy", "MlpPolicy"),
         venv,
         seed=seed,
         device="cpu",
         **hyperparams.to_model_kwargs(hp),
     )
+    model.entry_callbacks = hyperparams.callbacks(hp)
+    return model
 
 
 def entry(env_id: str, key: str | None = None) -> dict:
@@ -97,7 +100,7 @@ def timed_learn(model: PPO, steps: int) -> tuple[float, float]:
     (about ``steps`` of them)."""
     steps = max(1, round(steps / rollout(model))) * rollout(model)
     wall, cpu = time.perf_counter(), time.process_time()
-    model.learn(steps, reset_num_timesteps=False)
+    model.learn(steps, callback=getattr(model, "entry_callbacks", None), reset_num_timesteps=False)
     return steps / (time.perf_counter() - wall), steps / (time.process_time() - cpu)
 
 
@@ -124,7 +127,7 @@ def main(argv=None) -> int:
             "entry": entry_model(env_id),
         }
         for model in models.values():  # warm-up: kernels, first rollout, torch's first passes
-            model.learn(rollout(model))
+            model.learn(rollout(model), callback=getattr(model, "entry_callbacks", None))
         wall = {name: [] for name in models}
         cpu = {name: [] for name in models}
         for _ in range(args.rounds):

@@ -9,6 +9,7 @@ rl-zoo3 evaluates ``policy_kwargs`` strings as Python; here they are parsed, nev
 from __future__ import annotations
 
 import ast
+import importlib
 import pathlib
 from typing import Any
 
@@ -89,6 +90,28 @@ def to_model_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     return kwargs
+
+
+def callbacks(hp: dict[str, Any]) -> list:
+    """The SB3 callbacks of an entry's ``callback`` key, in rl-zoo3's forms: a dotted class name, or a
+    list of names and ``{name: {keyword: value}}`` mappings (e.g. ``training.adaptive_lr.AdaptiveKL``)."""
+    spec = hp.get("callback")
+    if spec is None:
+        return []
+    out = []
+    for item in spec if isinstance(spec, list) else [spec]:
+        if isinstance(item, str):
+            name, kwargs = item, {}
+        elif isinstance(item, dict) and len(item) == 1:
+            ((name, kwargs),) = item.items()
+            kwargs = dict(kwargs or {})
+        else:
+            raise ValueError(f"callback: a dotted class name or {{name: {{kwargs}}}}, got {item!r}")
+        module, _, attr = name.rpartition(".")
+        if not module:
+            raise ValueError(f"callback: {name!r} is not a dotted module.Class name")
+        out.append(getattr(importlib.import_module(module), attr)(**kwargs))
+    return out
 
 
 def normalize_kwargs(hp: dict[str, Any]) -> dict[str, Any] | None:

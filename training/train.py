@@ -4,7 +4,9 @@
         [--n-envs K] [--env-kwargs max_torque=0.01 ...] [--out runs/NAME] [--resume | --overwrite]
         [--vec-env native|dummy] [--solve-every STEPS [--stop-on-solve]]
 
-Hyperparameters come from ``training/hyperparams/<algo>.yml`` (rl-zoo3's format, keyed by env id).
+Hyperparameters come from ``training/hyperparams/<algo>.yml`` (rl-zoo3's format, keyed by env id;
+its ``callback`` key adds SB3 callbacks, e.g. ``training.adaptive_lr.AdaptiveKL``, the KL-adapted
+learning rate).
 The sub-envs are the natively batched ``mech_envs.make_sb3_vec_env`` for every id whose task is a
 ``MechEnv`` (``--vec-env dummy``: SB3's ``DummyVecEnv`` of ``gym.make``, the same episodes).  The run
 trains whole rollouts (``n_steps × n_envs`` for PPO): ``--timesteps`` is rounded up to them, and the
@@ -300,6 +302,9 @@ def train(
             keep_best=out / "best" if keep_best else None,
         )
         callbacks.append(clock)
+    # the entry's own (rl-zoo3's callback key), after the clock: a callback that trains before the
+    # first rollout (training.imitation) is then on the clock
+    callbacks += hyperparams.callbacks(hp)
     start, interrupted = time.time(), False
     try:
         model.learn(

@@ -21,18 +21,22 @@ default:
 #   NutationDamping -0.55, KeplerTransfer 14.84, ThreeBodyStationKeeping 397.01 (5 epochs);
 #   HeavyTop 393.63 with 10 epochs (392.39 with 5 and log_std_init -1).
 # - 64 envs x 64 steps, 4 minibatches of 1024, 10 epochs (25 k steps/s of CPU): the precision
-#   tasks, which need more updates per sample: IntermediateAxis 299.35 (256 x 32: 298.5-299.2),
-#   SlidingWedge 197.77 (256 x 32: 197.11 with 10 epochs, 195.0 with 5, 195.7 with 5 at 2M steps).
+#   tasks, which need more updates per sample: IntermediateAxis 299.35 (256 x 32: 298.5-299.2; it
+#   now runs 128 x 64 with 8 epochs, below), SlidingWedge 197.77 (256 x 32: 197.11 with 10 epochs,
+#   195.0 with 5, 195.7 with 5 at 2M steps; it now adds the KL-adapted learning rate, below).
+# IntermediateAxis: 128 envs x 64 steps, 4 minibatches of 2048, 8 epochs: 6.5 x SB3 over DummyVecEnv
+# x 8 in benchmarks/training_throughput.py (64 x 64 with 10 epochs: 3.7-3.9 x; 128 x 32, batch 1024,
+# 8 epochs: 5.2 x, 299.55 +- 0.06) and 299.50 +- 0.14 (3 seeds; 64 x 64, 10 epochs: 299.43 +- 0.11).
 mech_envs/IntermediateAxis-v0:
-  n_envs: 64
+  n_envs: 128
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 64
-  batch_size: 1024
+  batch_size: 2048
   gae_lambda: 0.95
   gamma: 0.99
-  n_epochs: 10
+  n_epochs: 8
   learning_rate: lin_1e-3
   ent_coef: 0.0
 
@@ -63,6 +67,9 @@ mech_envs/HeavyTop-v0:
   learning_rate: lin_1e-3
   ent_coef: 0.0
 
+# SlidingWedge: 64 x 64, 10 epochs, with the learning rate adapted to each update's KL divergence
+# (training/adaptive_lr.py, target 0.01: the rate settles at 2-5 x lin_1e-3's; rl-zoo3 reads the same
+# callback key): 197.82 +- 0.32 (3 seeds; without it, 196.86 +- 1.11 in RESULTS.md of 9f06140).
 mech_envs/SlidingWedge-v0:
   n_envs: 64
   n_timesteps: !!float 1e6
@@ -75,6 +82,9 @@ mech_envs/SlidingWedge-v0:
   n_epochs: 10
   learning_rate: lin_1e-3
   ent_coef: 0.0
+  callback:
+    - training.adaptive_lr.AdaptiveKL:
+        target_kl: 0.01
 
 mech_envs/KeplerTransfer-v0:
   n_envs: 256
@@ -109,13 +119,20 @@ mech_envs/ThreeBodyStationKeeping-v0:
 # Not a fast entry yet: at 64 envs x 64 steps, minibatches of 1024, 10 epochs (lin_1e-3) it reached
 # 100 % on the held-out seeds at 200k steps but ended at 0 % (1.5M steps) or 70 % (400k) on
 # seeds 10000-10019; this entry (native envs) reached it at 102k steps (seed 0; 90 % on those 20).
+# A constant 1e-3 over 160 minibatches a rollout overshoots (each update's KL 0.02-0.26); the
+# KL-adapted rate (training/adaptive_lr.py, target 0.01) settles near 2e-4 and needs 500k steps.
+# 3 seeds, best held-out model, seeds 10000-10009: 300k steps, constant 1e-3: -284.90 +- 53.49, 97 %
+# (RESULTS.md of 9f06140); adapted, 300k: -263.89 +- 52.51, 97 %; lin_1e-3, 500k: -309.03 +- 80.66,
+# 97 %; adapted, 500k: -226.35 +- 12.16, 100 % (target 0.02: -256.34 +- 26.54, 100 %); adapted, 500k,
+# 16 envs x 256 steps, minibatches of 512 (half the updates a sample: 55 s a seed instead of 91):
+# -233.89 +- 16.08, 100 %, this entry.
 mech_envs/SphericalPendulum-v0:
-  n_envs: 8
-  n_timesteps: !!float 3e5
+  n_envs: 16
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   normalize: true
-  n_steps: 512
-  batch_size: 256
+  n_steps: 256
+  batch_size: 512
   gae_lambda: 0.95
   gamma: 0.98
   n_epochs: 10
@@ -125,6 +142,9 @@ mech_envs/SphericalPendulum-v0:
   use_sde: True
   sde_sample_freq: 4
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
+  callback:
+    - training.adaptive_lr.AdaptiveKL:
+        target_kl: 0.01
 
 # 4000-step episodes: a long horizon (gamma 0.999, lambda 0.98) and longer rollouts.  Measured on
 # 10 evaluation episodes (seeds 10000-10009), zero action -1.31: before the Jacobi-constant shaping
