@@ -304,8 +304,10 @@ class JacobiTransfer(Controller):
     1. Depart on time: on the start orbit (C above the least Jacobi constant of the start circle
        less ``start_margin``: coasting conserves C exactly, one step of thrust lowers it by ~0.007)
        coast until the craft's co-rotating angle about the Earth (0 = toward the Moon) enters the
-       one-step window after ``departure_angle``.  The start orbit sweeps every angle in ~0.9 time
-       units, so every episode then flies the same transfer, up to a fraction of a control step.
+       window of ``window_steps`` control steps after ``departure_angle``.  The start orbit sweeps
+       every angle in ~0.9 time units, so every episode then flies the same transfer, up to a
+       fraction of a control step (a wider window, with a ``start_margin`` less than the C its steps
+       of thrust remove, flies the same transfer from every start outside it).
        ``departure_angle=None`` plans it (:func:`mech_envs.transfer_reference.plan_departure`).
     2. Raise the apogee to L1: on the Earth's side of L1 and outside ``brake_radius`` of the Moon,
        thrust along the Earth-relative velocity while the osculating two-body apogee about the Earth
@@ -313,6 +315,10 @@ class JacobiTransfer(Controller):
        arrival so that the apogee falls near the Moon.  The Moon's pull is left out of that apogee,
        so the raise overshoots in energy: C ends ~0.16 below C(L1), both necks open (a raise held
        to C ≥ C(L1) - 0.02 captured at no departure angle, ≥ C(L1) - 0.05 in 17 of 100 episodes).
+       ``raise_to_jacobi``: raise while C - C(L1) (the observation's own entry) is above this number
+       instead — the rule a network learns (:mod:`training.imitation`); with ``window_steps=8,
+       start_margin=0.04``, -0.16 captured in 94 of the 100 seeds 10000-10099, -0.2 in 96, -0.12
+       in 66.
     3. Capture: within ``brake_radius`` of the Moon, the Kepler task's element feedback
        (:func:`element_feedback`) about the Moon toward a circular orbit of radius ``orbit_radius``; it
        coasts once ``V < deadband``.  Braking against the Moon-relative velocity also raises C above
@@ -329,6 +335,8 @@ class JacobiTransfer(Controller):
         departure_angle: float | None = None,
         apogee: float | None = None,
         start_margin: float = 1e-3,
+        window_steps: int = 1,
+        raise_to_jacobi: float | None = None,
         brake_radius: float = 0.2,
         orbit_radius: float = 0.05,
         e_weight: float = 4.0,
@@ -341,6 +349,7 @@ class JacobiTransfer(Controller):
         self.earth = np.array([-e.mu, 0.0, 0.0])
         self.gm_earth, self.gm_moon = e.system.gm[0], e.system.gm[1]
         self.apogee = float(np.linalg.norm(e.l1 - self.earth)) if apogee is None else apogee
+        self.raise_to_jacobi = raise_to_jacobi
         # C - C(L1) on the start circle, at 720 angles about the Earth: an episode that has not
         # thrust yet has one of these (the float32 observation rounds it by ~1e-7)
         angles = np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False)
@@ -355,8 +364,9 @@ class JacobiTransfer(Controller):
         self.brake_radius, self.orbit_radius = brake_radius, orbit_radius
         self.e_weight, self.deadband = e_weight, deadband
         self.watch_radius, self.safe_periapsis = watch_radius, safe_periapsis
-        # the angle the start orbit sweeps in one control step in the co-rotating frame
-        self.window = abs(np.sqrt(self.gm_earth / e.start_radius**3) - e.mean_motion) * e.dt
+        # the angle the start orbit sweeps in ``window_steps`` control steps in the co-rotating frame
+        step_angle = abs(np.sqrt(self.gm_earth / e.start_radius**3) - e.mean_motion) * e.dt
+        self.window = window_steps * step_angle
         if departure_angle is None:
             from mech_envs.transfer_reference import plan_departure
 
@@ -382,9 +392,12 @@ class JacobiTransfer(Controller):
         angle = np.arctan2(earth[..., 1], earth[..., 0])
         on_time = np.mod(angle - departure_angle, 2.0 * np.pi) < self.window
         distance = np.linalg.norm(moon, axis=-1)
+        short = (
+            apogee < self.apogee if self.raise_to_jacobi is None else obs[..., 6] > self.raise_to_jacobi
+        )
         raise_apogee = (
             (departed | on_time)
-            & (apogee < self.apogee)
+            & short
             & (rho[..., 0] < e.l1[0])
             & (distance > self.brake_radius)
         )

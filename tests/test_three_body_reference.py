@@ -57,6 +57,16 @@ def test_a_departure_far_from_the_plan_fails_more_often(controller):
     assert planned >= 0.95 and off["is_success"].mean() < planned - 0.3
 
 
+def test_a_wider_departure_window_flies_the_same_transfer_outside_it(controller):
+    """The teacher of training.imitation: 8 steps of window, a start margin of 0.04 (less than the C
+    its 8 steps of thrust remove): episodes that start outside the window thrust at the same steps."""
+    wide = classical_controller(gym.make(ID), window_steps=8, start_margin=0.04)
+    assert wide.window == pytest.approx(8 * controller.window)
+    assert wide.departed_below == pytest.approx(controller.departed_below - 0.039)
+    seeds = range(10000, 10012)
+    assert reference.fly(wide, seeds)["is_success"].mean() >= 0.9
+
+
 def test_the_neck_rung_starts_below_c_l1_and_is_captured():
     kwargs = reference.LADDER["neck"]
     env = gym.make(ID, **kwargs)

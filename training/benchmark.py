@@ -324,8 +324,10 @@ def main(argv=None) -> None:
         r["results"] = {**r["results"], **baselines[r["env"]]}
         r["solve_every"], r["solve_episodes"] = args.solve_every, args.solve_episodes
     previous = args.out / "results.json"
+    kept = []
     if args.merge and previous.exists():
-        results += [r for r in json.loads(previous.read_text()) if r["env"] not in set(args.envs)]
+        kept = [r for r in json.loads(previous.read_text()) if r["env"] not in set(args.envs)]
+        results += kept
     order = {env_id: i for i, env_id in enumerate(mech_envs.ENV_IDS)}
     results.sort(key=lambda r: (order.get(r["env"], len(order)), r["seed"]))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -335,6 +337,12 @@ def main(argv=None) -> None:
         f"This run: {len(args.envs)} envs x {len(args.seeds)} seeds ({len(jobs)} Ray jobs) in {wall:.0f} s wall"
         + ("" if args.address else f" on {cpus} local CPUs")
         + f", load average {load[0]:.2f} at the start and {load_end[0]:.2f} at the end."
+        + (
+            f" The rows of {len({r['env'] for r in kept})} other envs are kept from earlier runs"
+            " (--merge; their commit column says which)."
+            if kept
+            else ""
+        )
     )
     solve = (
         {"every": args.solve_every, "episodes": args.solve_episodes} if args.solve_every else None
