@@ -103,3 +103,19 @@ def test_an_entry_callback_runs_on_the_solve_clock(tmp_path):
     # the first evaluation sees the imitated policy, the imitation's wall time on its clock
     assert first["steps"] == (2 * 64 + 64) * N_ENVS and first["wall_s"] > 0
     assert last["steps"] == record["timesteps"] and last["wall_s"] > first["wall_s"]
+
+
+def test_behaviour_cloning_fits_the_controllers_episodes_alone(monkeypatch):
+    """aggregate=False: every fit sees the labels of round 0 (the controller's flight) only;
+    DAgger's (the default) sees every round's so far."""
+    for aggregate, expected in ((False, [20, 20, 20]), (True, [20, 40, 60])):
+        model, _ = model_and_env()
+        sizes = []
+        monkeypatch.setattr(
+            ImitateReference,
+            "_fit_policy",
+            lambda self, obs, labels: sizes.append(len(obs) // N_ENVS) or 0.0,
+        )
+        callback = ImitateReference(rounds=3, steps=20, value_steps=10, aggregate=aggregate)
+        model.learn(100 * N_ENVS, callback=callback)
+        assert sizes == expected

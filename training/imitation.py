@@ -17,7 +17,8 @@ reward alone.
 It runs inside ``learn`` as a callback (rl-zoo3's ``callback`` key, so ``python -m rl_zoo3.train``
 reads the same entry), through the training env itself: the imitation's wall time is training wall
 time, and its env steps count in ``model.num_timesteps`` — the budget includes them.  The
-observation and reward statistics of ``VecNormalize`` are gathered on the way.  ``record`` holds
+observation and reward statistics of ``VecNormalize`` are those of the controller's flight (round 0),
+frozen from then on, PPO's training included: the policy is fitted to them.  ``record`` holds
 what it did (steps, wall time, each round's success and each fit's error, the round kept).
 """
 
@@ -48,6 +49,12 @@ class ImitateReference(BaseCallback):
     first ``value_steps - tail`` steps' returns are used, ``tail`` = the horizon 1 / (1 - gamma),
     so that the returns cut at the rollout's end are not fitted.  ``controller``: keyword arguments
     of the classical controller (its gains: a law a network can learn may differ from the best one).
+    ``aggregate=False``: every fit continues on the controller's own episodes alone (behaviour
+    cloning, its rounds choosing among successive fits by their episodes' success): where the
+    policy's off-course states carry labels that cost the fit its precision on course.
+    ``action_gain``: the labels are the controller's actions times this: where the env saturates
+    the action's size (a thrust of ``min(|a|, 1)``), a gain above 1 keeps the fit's small errors of
+    size from weakening a full thrust (an error of direction costs only its cosine).
     """
 
     def __init__(
@@ -61,6 +68,8 @@ class ImitateReference(BaseCallback):
         value_steps: int = 3000,
         value_epochs: int = 10,
         controller: dict | None = None,
+        action_gain: float = 1.0,
+        aggregate: bool = True,
         verbose: int = 0,
     ):
         super().__init__(verbose)
@@ -76,6 +85,7 @@ class ImitateReference(BaseCallback):
             int(value_epochs),
         )
         self.controller_gains = dict(controller or {})
+        self.action_gain, self.aggregate = float(action_gain), bool(aggregate)
         self.record: dict = {}
 
     # ----- the training env, seen raw and normalised -------------------------------------------
@@ -101,51 +111,45 @@ class ImitateReference(BaseCallback):
         return obs, rewards, dones, infos
 
     # ----- the two fits --------------------------------------------------------------------------
+    def _regress(self, params, predict, inputs, targets, epochs: int, seed: int) -> float:
+        """Least squares of ``predict(inputs)`` on ``targets`` over ``params``: ``epochs`` passes of
+        Adam in shuffled minibatches; returns the final mean squared error."""
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
+        generator = torch.Generator().manual_seed(int(self.model.seed or 0) + seed)
+        for _ in range(epochs):
+            order = torch.randperm(len(inputs), generator=generator)
+            for start in range(0, len(inputs), self.batch_size):
+                batch = order[start : start + self.batch_size]
+                loss = torch.mean((predict(inputs[batch]) - targets[batch]) ** 2)
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+        with torch.no_grad():
+            return float(torch.mean((predict(inputs) - targets) ** 2))
+
     def _fit_policy(self, raw_obs: np.ndarray, labels: np.ndarray) -> float:
+        """The policy's mean action onto the labels (the actor's layers only)."""
         policy = self.model.policy
         params = [
             *policy.pi_features_extractor.parameters(),
             *policy.mlp_extractor.policy_net.parameters(),
             *policy.action_net.parameters(),
         ]
-        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
         obs, target = self._tensor(self._normalised(raw_obs)), self._tensor(labels)
-        generator = torch.Generator().manual_seed(int(self.model.seed or 0))
-        for _ in range(self.epochs):
-            order = torch.randperm(len(obs), generator=generator)
-            for start in range(0, len(obs), self.batch_size):
-                batch = order[start : start + self.batch_size]
-                loss = torch.mean((self._mean_action(obs[batch]) - target[batch]) ** 2)
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
-        with torch.no_grad():
-            return float(torch.mean((self._mean_action(obs) - target) ** 2))
+        return self._regress(params, self._mean_action, obs, target, self.epochs, 0)
 
     def _fit_value(self, obs_seen: np.ndarray, returns: np.ndarray) -> float:
+        """The value net onto the returns (the critic's layers only)."""
         policy = self.model.policy
-        params = [
-            *policy.vf_features_extractor.parameters(),
-            *policy.mlp_extractor.value_net.parameters(),
-            *policy.value_net.parameters(),
-        ]
-        if policy.share_features_extractor:
-            params = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
-        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
+        params = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
+        if not policy.share_features_extractor:
+            params += [*policy.vf_features_extractor.parameters()]
         obs, target = self._tensor(obs_seen), self._tensor(returns)
-        generator = torch.Generator().manual_seed(int(self.model.seed or 0) + 1)
-        for _ in range(self.value_epochs):
-            order = torch.randperm(len(obs), generator=generator)
-            for start in range(0, len(obs), self.batch_size):
-                batch = order[start : start + self.batch_size]
-                loss = torch.mean(
-                    (policy.predict_values(obs[batch]).flatten() - target[batch]) ** 2
-                )
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
-        with torch.no_grad():
-            return float(torch.mean((policy.predict_values(obs).flatten() - target) ** 2))
+
+        def values(x):
+            return policy.predict_values(x).flatten()
+
+        return self._regress(params, values, obs, target, self.value_epochs, 1)
 
     # ----- the callback ----------------------------------------------------------------------------
     def _on_training_start(self) -> None:
@@ -160,12 +164,21 @@ class ImitateReference(BaseCallback):
         for round_ in range(self.rounds + 1):
             if round_ > 0:  # every round flies whole episodes of one policy from their start
                 obs = self.training_env.reset()
+            if round_ == 1 and isinstance(self.training_env, VecNormalize):
+                # the statistics of the controller's flight, frozen from here on: the policy is
+                # fitted to them, and a chaotic task does not forgive inputs that drift under it
+                self.training_env.training = False
             obs, succeeded = self._fly(controller, obs, round_ == 0, seen, labels)
             success.append(float(np.mean(succeeded)))
             if round_ > 0 and (best is None or success[-1] > best[0]):
                 best = (success[-1], round_, copy.deepcopy(self.model.policy.state_dict()))
+            if not self.aggregate and round_ == 0:
+                flown = len(seen)  # the controller's own episodes: the only labels fitted
             if round_ < self.rounds:
-                errors.append(self._fit_policy(np.concatenate(seen), np.concatenate(labels)))
+                kept = slice(None) if self.aggregate else slice(0, flown)
+                errors.append(
+                    self._fit_policy(np.concatenate(seen[kept]), np.concatenate(labels[kept]))
+                )
             if self.verbose:
                 print(
                     f"imitation round {round_} ({'controller' if round_ == 0 else 'policy'}): "
@@ -200,7 +213,7 @@ class ImitateReference(BaseCallback):
             raw = self._raw(obs)
             expert = np.asarray(controller.predict(raw)[0], dtype=np.float32)
             seen.append(raw)
-            labels.append(expert)
+            labels.append(self.action_gain * expert)
             action = expert if expert_flies else self.model.predict(obs, deterministic=True)[0]
             obs, _, dones, infos = self._step(obs, np.clip(action, -1.0, 1.0))
             for i in np.flatnonzero(dones & ~ended).tolist():

@@ -146,20 +146,34 @@ mech_envs/SphericalPendulum-v0:
     - training.adaptive_lr.AdaptiveKL:
         target_kl: 0.01
 
-# 4000-step episodes: a long horizon (gamma 0.999, lambda 0.98) and longer rollouts.  Measured on
-# 10 evaluation episodes (seeds 10000-10009), zero action -1.31: before the Jacobi-constant shaping
-# (commit 6a098a5) the default entry at 300k steps returned -19.5 +- 13.7 (3 seeds) and this entry at
-# 3M steps -1.22 and -1.38 (2 seeds: it learned to do nothing); with it, RESULTS.md.
+# 4000-step episodes: PPO from scratch does not find the transfer.  The fast recipe below without
+# the imitation (lr 3e-4 constant, log_std_init -1, [128, 128] tanh; seed 0, 20M steps, 918 s)
+# reached 15 % on the 20 held-out seeds once (4M steps), 0 % at 17 of its 20 evaluations; the old
+# entry (16 envs x 512, 3M steps) 0 % on 3 seeds.  So it starts from the reference: DAgger-style
+# behaviour cloning of JacobiTransfer before the first rollout (training/imitation.py), then PPO on
+# the v0 reward.  The teacher is the reference with a learnable law (8-step departure window, the
+# raise stopped at C - C(L1) = -0.16, the observation's own entry: 94 % on seeds 10000-10099; the
+# apogee rule left the network's raise overshooting to -0.3); labels x 1.5 (full thrust survives
+# the fit's errors of size: with gain 1 the imitated raise arrived ~850 steps late); ReLU 3 x 256
+# and minibatches of 1024 (4x lower fit error than tanh 2 x 256 at 4096); successive fits vary from
+# 0 % to 75 % on their own episodes, so the best of 5 is kept; the normalisation is frozen at the
+# controller's flight's statistics (drifting statistics took a 75 % fit to 0 % on fresh seeds).
 mech_envs/ThreeBodyTransfer-v0:
-  n_envs: 16
-  n_timesteps: !!float 3e6
+  n_envs: 256
+  n_timesteps: !!float 5e6
   policy: 'MlpPolicy'
   normalize: true
-  n_steps: 512
-  batch_size: 512
+  n_steps: 64
+  batch_size: 4096
   gae_lambda: 0.98
   gamma: 0.999
-  n_epochs: 10
-  learning_rate: !!float 3e-4
+  n_epochs: 5
+  learning_rate: !!float 1e-4
   ent_coef: 0.0
-  policy_kwargs: "dict(log_std_init=-1.0, net_arch=[128, 128])"
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[256, 256, 256], activation_fn=nn.ReLU)"
+  callback:
+    - training.imitation.ImitateReference:
+        rounds: 5
+        aggregate: false
+        action_gain: 1.5
+        controller: {window_steps: 8, start_margin: 0.04, raise_to_jacobi: -0.16}
