@@ -111,11 +111,12 @@ def test_behaviour_cloning_fits_the_controllers_episodes_alone(monkeypatch):
     for aggregate, expected in ((False, [20, 20, 20]), (True, [20, 40, 60])):
         model, _ = model_and_env()
         sizes = []
-        monkeypatch.setattr(
-            ImitateReference,
-            "_fit_policy",
-            lambda self, obs, labels: sizes.append(len(obs) // N_ENVS) or 0.0,
-        )
+
+        def fit(self, obs, labels, sizes=sizes):
+            sizes.append(len(obs) // N_ENVS)
+            return 0.0
+
+        monkeypatch.setattr(ImitateReference, "_fit_policy", fit)
         callback = ImitateReference(rounds=3, steps=20, value_steps=10, aggregate=aggregate)
         model.learn(100 * N_ENVS, callback=callback)
         assert sizes == expected
