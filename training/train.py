@@ -277,8 +277,8 @@ def train(
     remaining = planned_steps(model, timesteps - model.num_timesteps)
     if progress_bar and remaining != timesteps - model.num_timesteps:
         print(
-            f"training {remaining:,} steps: whole {rollout_text(model)} "
-            f"(--timesteps {timesteps:,} asked for {max(0, timesteps - model.num_timesteps):,} more)"
+            f"training {remaining:,} steps: the {max(0, timesteps - model.num_timesteps):,} left of "
+            f"--timesteps {timesteps:,}, rounded up to whole {rollout_text(model)}"
         )
     callbacks = [
         CheckpointCallback(
