@@ -338,8 +338,8 @@ def main(argv=None) -> None:
         + ("" if args.address else f" on {cpus} local CPUs")
         + f", load average {load[0]:.2f} at the start and {load_end[0]:.2f} at the end."
         + (
-            f" The rows of {len({r['env'] for r in kept})} other envs are kept from earlier runs"
-            " (--merge; their commit column says which)."
+            f" The rows of {len({r['env'] for r in kept})} other env(s) are kept from earlier"
+            " runs (--merge; their commit column says which)."
             if kept
             else ""
         )

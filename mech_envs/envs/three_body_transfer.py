@@ -217,7 +217,8 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     (:mod:`training.imitation`: an 8-step departure window, the raise stopped at C - C(L1) = -0.16,
     94 % on the seeds above), then runs PPO on this reward.  ``training.benchmark`` (RESULTS.md, 3
     training seeds, 5M steps, ~10.6 min of training wall each on 2 cores): 90 %, 80 % and 70 % of
-    the evaluation episodes 10000-10009 captured, Δv 1.41 km/s (median; the reference 1.32).  That
+    the evaluation episodes 10000-10009 captured, Δv 1.41 km/s (the mean of the seeds' medians; the
+    reference's median 1.32).  That
     success is the cloning's: PPO's first update on this reward took the cloned policies from
     85-95 % to 0 % on held-out seeds (20000+), and PPO from scratch reached 15 % at best (20M
     steps): learning the transfer from the reward alone is open.  On the neck rung PPO alone
