@@ -554,3 +554,21 @@ def test_delta_v_in_km_s_where_a_task_thrusts():
     assert delta_v_cell([row]) == "–"
     row = {"results": {"trained": {"delta_v_km_s": 1.25}, "classical": {"delta_v_km_s": 1.5}}}
     assert delta_v_cell([row]) == "1.250 / 1.500"
+
+
+def test_trajectory_plots_name_the_observation_and_a_best_run_has_its_parents_curve(tmp_path):
+    labels = evaluate.observation_labels(gym.make("mech_envs/ThreeBodyTransfer-v0"), 8)
+    assert labels[:3] == ["position[0]", "position[1]", "position[2]"]
+    assert labels[6:] == ["jacobi_constant", "moon_energy"]
+    assert evaluate.observation_labels(gym.make("CartPole-v1"), 4) == [
+        f"obs[{i}]" for i in range(4)
+    ]
+    parent = tmp_path / "run"
+    (parent / "monitor" / "segment0").mkdir(parents=True)
+    (parent / "monitor" / "segment0" / "vec.monitor.csv").write_text(
+        '#{"t_start": 0}\nr,l,t\n1.5,10,0.1\n2.5,20,0.2\n'
+    )
+    (parent / "best").mkdir()
+    (parent / "best" / "run.json").write_text(json.dumps({"best_of": str(parent)}))
+    steps, returns = evaluate.learning_curve(parent / "best")
+    assert steps.tolist() == [10, 30] and returns.tolist() == [1.5, 2.5]

@@ -164,9 +164,14 @@ def evaluate_policy(
 
 
 def learning_curve(run_dir: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
-    """(cumulative timesteps, episode return) from the run's Monitor CSVs, all segments in order."""
+    """(cumulative timesteps, episode return) from the run's Monitor CSVs, all segments in order (a
+    ``best`` model's run: its parent run's, which trained it)."""
     import csv
+    import json
 
+    record = run_dir / "run.json"
+    if not (run_dir / "monitor").exists() and record.exists():
+        run_dir = pathlib.Path(json.loads(record.read_text()).get("best_of", run_dir))
     steps, returns, offset = [], [], 0
     for segment in sorted((run_dir / "monitor").glob("segment*"), key=lambda p: int(p.name[7:])):
         rows = []
@@ -207,10 +212,32 @@ def plot_learning_curve(
     plt.close(fig)
 
 
-def plot_trajectories(episodes: dict[str, dict], dt: float, path: pathlib.Path) -> None:
+def observation_labels(env, dims: int) -> list[str]:
+    """The observation's entries by name where the task declares them (its layout's observation
+    fields; ``name[k]`` for a wide one), else ``obs[i]``."""
+    layout = getattr(env.unwrapped, "layout", None)
+    widths = getattr(getattr(layout, "observation", None), "_widths", None)
+    if not widths:
+        return [f"obs[{i}]" for i in range(dims)]
+    labels = [
+        name if width == 1 else f"{name}[{k}]"
+        for name, width in widths.items()
+        for k in range(width)
+    ]
+    return labels if len(labels) == dims else [f"obs[{i}]" for i in range(dims)]
+
+
+def plot_trajectories(
+    episodes: dict[str, dict],
+    dt: float,
+    path: pathlib.Path,
+    labels: list[str] | None = None,
+    time_unit: str = "s",
+) -> None:
     import matplotlib.pyplot as plt
 
     dims = next(iter(episodes.values()))["observations"].shape[1]
+    labels = labels or [f"obs[{i}]" for i in range(dims)]
     fig, axes = plt.subplots(dims, 1, figsize=(8, 1.8 * dims + 1), sharex=True, squeeze=False)
     for name, episode in episodes.items():
         obs = episode["observations"]
@@ -218,10 +245,10 @@ def plot_trajectories(episodes: dict[str, dict], dt: float, path: pathlib.Path) 
         for i in range(dims):
             axes[i, 0].plot(t, obs[:, i], label=name)
     for i in range(dims):
-        axes[i, 0].set_ylabel(f"obs[{i}]")
+        axes[i, 0].set_ylabel(labels[i], fontsize=8)
         axes[i, 0].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, ncol=len(episodes))
-    axes[-1, 0].set_xlabel("t (s)")
+    axes[-1, 0].set_xlabel(f"t ({time_unit})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -326,7 +353,14 @@ def evaluate_run(
         name: run_episode(env, policies[name], EVAL_SEED, frames=video, frame_every=frame_every)
         for name in shown
     }
-    plot_trajectories(episodes_shown, probe.unwrapped.dt, out / "trajectories.png")
+    dims = next(iter(episodes_shown.values()))["observations"].shape[1]
+    plot_trajectories(
+        episodes_shown,
+        probe.unwrapped.dt,
+        out / "trajectories.png",
+        observation_labels(probe, dims),
+        getattr(probe.unwrapped, "time_unit", "s"),
+    )
     if video:
         write_gif(
             {k: v["frames"] for k, v in episodes_shown.items()},
