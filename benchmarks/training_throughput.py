@@ -42,7 +42,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import mech_envs  # noqa: E402
 from training import hyperparams  # noqa: E402
-from training.train import make_vec_env  # noqa: E402
+from training.train import make_vec_env, new_model  # noqa: E402
 
 TARGET = 5.0
 CLASSIC = {"n_envs": 8, "n_steps": 256, "batch_size": 256}
@@ -73,16 +73,7 @@ def entry_model(env_id: str, seed: int = 0, key: str | None = None) -> PPO:
     which :func:`timed_learn` passes to ``learn``)."""
     hp = entry(env_id, key)
     venv = VecMonitor(make_vec_env(env_id, int(hp.get("n_envs", 1)), seed, {}, "native"))
-    norm = hyperparams.normalize_kwargs(hp)
-    if norm is not None:
-        venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
-    model = PPO(
-        hp.get("policy", "MlpPolicy"),
-        venv,
-        seed=seed,
-        device="cpu",
-        **hyperparams.to_model_kwargs(hp),
-    )
+    model = new_model(PPO, hp, venv, seed, device="cpu")
     model.entry_callbacks = hyperparams.callbacks(hp)
     return model
 

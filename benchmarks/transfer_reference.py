@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ import mech_envs  # noqa: E402, F401
 from mech_envs import transfer_reference as reference  # noqa: E402
 from mech_envs.controllers import classical_controller  # noqa: E402
 from mech_envs.envs.gravitation_common import EARTH_MOON_TIME_UNIT_DAYS, delta_v_km_s  # noqa: E402
+from training.train import commit  # noqa: E402
 
 ID = "mech_envs/ThreeBodyTransfer-v0"
 
@@ -67,15 +67,6 @@ def rung_row(name: str, kwargs: dict, seeds: range) -> tuple[str, dict]:
         f"{planned:.0f} + {flown:.0f} |"
     )
     return row, {"success": won.mean(), "delta_v": delta_v_km_s(env, result["delta_v"][won])}
-
-
-def commit() -> str:
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main(argv=None) -> None:

@@ -392,13 +392,16 @@ class JacobiTransfer(Controller):
         angle = np.arctan2(earth[..., 1], earth[..., 0])
         on_time = np.mod(angle - departure_angle, 2.0 * np.pi) < self.window
         distance = np.linalg.norm(moon, axis=-1)
-        short = (
+        short_of_target = (
             apogee < self.apogee
             if self.raise_to_jacobi is None
             else obs[..., 6] > self.raise_to_jacobi
         )
         raise_apogee = (
-            (departed | on_time) & short & (rho[..., 0] < e.l1[0]) & (distance > self.brake_radius)
+            (departed | on_time)
+            & short_of_target
+            & (rho[..., 0] < e.l1[0])
+            & (distance > self.brake_radius)
         )
         prograde = earth_velocity / np.maximum(
             np.linalg.norm(earth_velocity, axis=-1, keepdims=True), 1e-300

@@ -285,30 +285,20 @@ def test_benchmark_dispatches_through_a_local_ray(tmp_path):
     )
 
 
-def test_rl_zoo3_trains_on_our_envs_with_our_yaml(tmp_path):
-    pytest.importorskip("rl_zoo3")
-    cmd = [
-        sys.executable,
-        "-m",
-        "rl_zoo3.train",
-        "--gym-packages",
-        "mech_envs",
-        "--env",
-        ENV,
-        "--algo",
-        "ppo",
-        "--conf-file",
-        os.path.join(ROOT, "training", "hyperparams", "ppo.yml"),
-        "-n",
-        "512",
-        "-f",
-        str(tmp_path),
-        "--seed",
-        "0",
-    ]
+def zoo_trains_and_saves(module: str, folder, *options: str) -> None:
+    """``python -m <module>`` (rl-zoo3's train, or ours over it) trains 512 PPO steps of ``ENV`` from
+    our YAML into ``folder`` and saves the model."""
+    cmd = [sys.executable, "-m", module, *options, "--env", ENV, "--algo", "ppo"]
+    cmd += ["--conf-file", os.path.join(ROOT, "training", "hyperparams", "ppo.yml")]
+    cmd += ["-n", "512", "-f", str(folder), "--seed", "0"]
     result = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert list(tmp_path.glob("ppo/mech_envs-IntermediateAxis-v0_1/*.zip"))
+    assert list(folder.glob("ppo/mech_envs-IntermediateAxis-v0_1/*.zip"))
+
+
+def test_rl_zoo3_trains_on_our_envs_with_our_yaml(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    zoo_trains_and_saves("rl_zoo3.train", tmp_path, "--gym-packages", "mech_envs")
 
 
 def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
@@ -506,26 +496,7 @@ def test_rl_zoo3_gets_the_native_vec_env_through_training_zoo(tmp_path):
     reference = make_vec_env(lambda: gym.make(ENV), n_envs=4, seed=3)
     assert type(venv.venv).__name__ == "MechSB3VecEnv"
     np.testing.assert_array_equal(venv.reset(), reference.reset())
-    cmd = [
-        sys.executable,
-        "-m",
-        "training.zoo",
-        "--env",
-        ENV,
-        "--algo",
-        "ppo",
-        "--conf-file",
-        os.path.join(ROOT, "training", "hyperparams", "ppo.yml"),
-        "-n",
-        "512",
-        "-f",
-        str(tmp_path),
-        "--seed",
-        "0",
-    ]
-    result = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert list(tmp_path.glob("ppo/mech_envs-IntermediateAxis-v0_1/*.zip"))
+    zoo_trains_and_saves("training.zoo", tmp_path)
 
 
 def test_training_throughput_benchmark_runs():

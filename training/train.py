@@ -180,6 +180,19 @@ def rollout_text(model) -> str:
     return f"collections of {model.n_envs} envs x train_freq {model.train_freq.frequency}"
 
 
+def new_model(cls, hp: dict, venv, seed: int, **kwargs):
+    """A new model of the entry ``hp`` over ``venv`` (wrapped in ``VecNormalize`` where the entry
+    normalises); ``kwargs`` go to the model's constructor."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    norm = hyperparams.normalize_kwargs(hp)
+    if norm is not None:
+        venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
+    return cls(
+        hp.get("policy", "MlpPolicy"), venv, seed=seed, **kwargs, **hyperparams.to_model_kwargs(hp)
+    )
+
+
 def default_run_dir(env_id: str, algo: str, seed: int) -> pathlib.Path:
     return pathlib.Path("runs") / f"{env_id.split('/')[-1]}_{algo}_s{seed}"
 
@@ -263,16 +276,7 @@ def train(
             venv = VecNormalize.load(str(out / "vecnormalize.pkl"), venv)
         model = cls.load(out / "model.zip", env=venv, tensorboard_log=str(out / "tb"))
     else:
-        if norm is not None:
-            venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
-        model = cls(
-            hp.get("policy", "MlpPolicy"),
-            venv,
-            seed=seed,
-            tensorboard_log=str(out / "tb"),
-            verbose=verbose,
-            **hyperparams.to_model_kwargs(hp),
-        )
+        model = new_model(cls, hp, venv, seed, tensorboard_log=str(out / "tb"), verbose=verbose)
 
     remaining = planned_steps(model, timesteps - model.num_timesteps)
     if progress_bar and remaining != timesteps - model.num_timesteps:
