@@ -160,18 +160,23 @@ class BatchedEpisodes:
                 and randomization.batchable(task)
             )
             size = randomization.size if batch else 0
-            units = np.empty((rows.size, size))
+            # and the rows' episode parameters and starts, where the task draws them as formulas of
+            # uniform numbers that the values do not change (MechEnv.uniform_draws)
+            uniform = task.uniform_draws if states is None and (batch or not varied) else None
+            taken = size + (0 if uniform is None else sum(uniform))
+            generators = self._generators(rows, seeds)
+            if uniform is not None:  # each row's values, episode parameters and start at once
+                units = np.array([rng.random(taken) for rng in generators])
+            else:
+                units = np.empty((rows.size, taken))
             columns = self.compiled.columns(rows.size)
             row_values = []  # each row's argument values, where they vary (one by one)
             new = np.empty((rows.size, task.system.state_dim))
             episode_parameters = {name: np.empty(rows.size) for name in task.episode_parameters}
             draws = [None] * rows.size  # each sampled row's draws (None: its state is given)
             given_rows = []  # the j of the others
-            for j, row in enumerate(rows.tolist()):
-                seed = None if seeds is None else seeds[j]
-                if seed is not None or self.rngs[row] is None:
-                    self.rngs[row], _ = seeding.np_random(seed)
-                rng = self.rngs[row]
+            for j, row in enumerate([] if uniform is not None else rows.tolist()):
+                rng = generators[j]
                 given = None if states is None else states[j]
                 replay = given is not None and self.started
                 source = task  # the env whose attributes the row's draws read
@@ -210,14 +215,16 @@ class BatchedEpisodes:
                     columns[:, given_rows],
                 )
             if batch:
-                drawn_values = randomization.values_of(units)
+                drawn_values = randomization.values_of(units[:, :size])
                 randomization.write_records(task, drawn_values, columns)
             elif varied:
                 drawn_values = self._as_arrays(row_values)
             sampled = [j for j in range(rows.size) if draws[j] is not None]
-            if (
-                sampled
-            ):  # each row's draws came from its own generator, after its episode parameters
+            if uniform is not None:
+                episode_units, draw_units = np.split(units[:, size:], [uniform[0]], axis=1)
+                episode_parameters = task.episode_of_uniforms(episode_units)
+                new = task.built_states(task.draws_of_uniforms(draw_units), columns)
+            elif sampled:  # each row's draws: its own generator's, after its episode parameters
                 new[sampled] = task.built_states(
                     np.array([draws[j] for j in sampled], dtype=np.float64).reshape(
                         len(sampled), -1
@@ -232,7 +239,7 @@ class BatchedEpisodes:
             self._keep_values(rows, drawn_values, everything)
         self._begin_rows(rows, new, episode_parameters, everything, columns)
         if self.channel is not None:  # each row's key is its episode's last draw
-            self.channel.start(rows, [self.rngs[row] for row in rows.tolist()], self.parameters)
+            self.channel.start(rows, generators, self.parameters)
             # from the float32 observation, as the single env corrupts it
             start = self._begun[self.compiled.layout.observation_rows][:, rows].T.astype(np.float32)
             if self._seen_start is None:
@@ -241,6 +248,16 @@ class BatchedEpisodes:
         self.started = True
         self.elapsed[rows] = 0
         self._fresh[rows] = True
+
+    def _generators(self, rows: np.ndarray, seeds: Sequence[int | None] | None) -> list:
+        """The generators of ``rows``: reseeded where their seed is not None (as
+        ``Env.reset(seed=...)`` does) or where a row has none yet."""
+        rngs = self.rngs
+        for j, row in enumerate(rows.tolist()):
+            seed = None if seeds is None else seeds[j]
+            if seed is not None or rngs[row] is None:
+                rngs[row], _ = seeding.np_random(seed)
+        return [rngs[row] for row in rows.tolist()]
 
     # ----- the rows' parameters ----------------------------------------------------------------
     def _draw(self, rng) -> dict:

@@ -63,6 +63,13 @@ class MechEnv(gym.Env):
     #: formulas read them (``m[M.target]``); :meth:`use_episode` binds them as attributes for the picture.
     episode_parameters: tuple[str, ...] = ()
 
+    #: ``(e, d)`` where the episode parameters are a formula of the generator's next ``e`` uniform
+    #: numbers and the start's draws of the ``d`` after them (:meth:`episode_of_uniforms`,
+    #: :meth:`draws_of_uniforms`, on arrays of rows): a vector env then takes each resetting row's
+    #: numbers in one call and maps every row at once, and :meth:`sample_episode` and :meth:`draw`
+    #: are derived from them.  None: those two are the task's own Python, called per row.
+    uniform_draws: tuple[int, int] | None = None
+
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if "arguments" in cls.__dict__:
@@ -124,11 +131,26 @@ class MechEnv(gym.Env):
     def draw(self, rng: np.random.Generator):
         """The random numbers of one start: the state itself where the task has no ``initial_state``
         formula, else its draws record ``layout.draws``."""
-        raise NotImplementedError
+        if self.uniform_draws is None:
+            raise NotImplementedError
+        return self.draws_of_uniforms(rng.random((1, self.uniform_draws[1])))[0]
 
     def sample_episode(self, rng: np.random.Generator) -> dict[str, float]:
         """Draw the episode parameters, before the initial state; none by default."""
-        return {}
+        if self.uniform_draws is None:
+            return {}
+        units = rng.random((1, self.uniform_draws[0]))
+        return {name: float(v[0]) for name, v in self.episode_of_uniforms(units).items()}
+
+    def episode_of_uniforms(self, units: np.ndarray) -> dict[str, np.ndarray]:
+        """The episode parameters of ``k`` episodes (name -> ``(k,)``) from their uniform numbers
+        ``units`` ``(k, e)`` (:attr:`uniform_draws`)."""
+        raise NotImplementedError
+
+    def draws_of_uniforms(self, units: np.ndarray) -> np.ndarray:
+        """The draws ``(k, d')`` of ``k`` starts (as :meth:`draw` returns one) from their uniform
+        numbers ``units`` ``(k, d)`` (:attr:`uniform_draws`)."""
+        raise NotImplementedError
 
     def check_episode_parameter(self, name: str, value) -> float:
         """Validate an episode parameter given as ``reset(options={name: value})``: by default any

@@ -164,19 +164,23 @@ class SlidingWedgeEnv(MechEnv):
         )
         return {"height": height, "sin": sin, "cos": cos, "g_sin": g_sin}
 
-    # ----- random draws (Python: each row's generator) --------------------------------------------
-    def sample_episode(self, rng):
-        # rng.uniform(lo, hi) computes lo + (hi - lo) * rng.random(): the same bits, 4x faster (~0.3 µs
-        # against 1.2 µs), and a vector env draws this once per row it resets (often hundreds a step here)
+    # ----- random draws: one uniform number each for the target and the start -----------------
+    # (lo + (hi - lo) * u is rng.uniform(lo, hi)'s arithmetic: the same bits; a vector env draws
+    # them for every row it resets at once, often hundreds a step here)
+    uniform_draws = (1, 1)
+
+    def episode_of_uniforms(self, units):
         lo, hi = self.target_range
-        return {"target": lo + (hi - lo) * rng.random()}
+        return {"target": lo + (hi - lo) * units[:, 0]}
 
     def check_episode_parameter(self, name, value):
         return validation.in_range(name, value, 0.0, self.incline_length)
 
-    def draw(self, rng):
-        lo, hi = self.target_range  # rng.uniform(lo, hi), see sample_episode
-        return (lo + (hi - lo) * rng.random(), 0.0, 0.0, 0.0)
+    def draws_of_uniforms(self, units):
+        lo, hi = self.target_range
+        draws = np.zeros((units.shape[0], 4))  # q, then the ball and the wedge at rest at x_w = 0
+        draws[:, 0] = lo + (hi - lo) * units[:, 0]
+        return draws
 
     # ----- the formulas ---------------------------------------------------------------------------
     @staticmethod
