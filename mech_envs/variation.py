@@ -480,6 +480,32 @@ class Randomization:
 
 
 #: ``split=``: the training distribution of a task's physics, or the held-out one disjoint from it
+def preset_ranges(env, preset: str) -> dict:
+    """A preset's ranges for ``env``: the task's ``challenge_ranges[preset]``, written around the
+    arguments' defaults, each scaled (per component) by the ratio of the constructor's value to the
+    default, so that a preset varies the physics the env was built with (``max_torque=0.002,
+    randomize="medium"`` draws around 0.002), as ``split="test"`` does."""
+    defaults = {a.name: a.default for a in type(env).arguments}
+    out = {}
+    for name, (low, high) in type(env).challenge_ranges.get(preset, {}).items():
+        default = np.asarray(defaults[name], dtype=np.float64)
+        nominal = np.asarray(env.nominal_value(name), dtype=np.float64)
+        if np.array_equal(default, nominal):
+            out[name] = (low, high)
+            continue
+        if np.any(default == 0.0):
+            raise ValueError(
+                f"the {preset!r} preset's range of {name} is written around its default 0 and "
+                f"cannot follow {name}={validation.shown(env.nominal_value(name))}: give randomize= "
+                "the ranges themselves"
+            )
+        ratio = nominal / default
+        a, b = np.asarray(low) * ratio, np.asarray(high) * ratio
+        shown = (lambda x: float(x)) if nominal.ndim == 0 else (lambda x: tuple(x.tolist()))
+        out[name] = (shown(np.minimum(a, b)), shown(np.maximum(a, b)))
+    return out
+
+
 SPLITS = ("train", "test")
 
 

@@ -1182,3 +1182,24 @@ def test_variation_names_exclude_the_timing():
         names = task_class(env_id)().variable_arguments()
         assert not set(names) & set(variation.FIXED)
         assert names  # every id varies something
+
+
+def test_a_preset_varies_the_physics_the_env_was_built_with():
+    """``randomize="medium"`` (and a challenge's ranges) follow the constructor's values: the box is
+    the default's scaled by value / default, per component; at the defaults it is the table's."""
+    cls = type(gym.make("mech_envs/IntermediateAxis-v0").unwrapped)
+    table = cls.challenge_ranges["medium"]
+    default = gym.make("mech_envs/IntermediateAxis-v0", randomize="medium").unwrapped
+    for name, (low, high) in table.items():
+        np.testing.assert_array_equal(default.randomization.low[name], low)
+        np.testing.assert_array_equal(default.randomization.high[name], high)
+    inertia = (1.0, 2 / 3, 0.5)  # twice the default body
+    env = gym.make(
+        "mech_envs/IntermediateAxis-v0", max_torque=0.002, inertia=inertia, challenge="medium"
+    ).unwrapped
+    np.testing.assert_allclose(env.randomization.low["max_torque"], 0.002 * 0.8)
+    np.testing.assert_allclose(env.randomization.high["max_torque"], 0.002 * 1.2)
+    np.testing.assert_allclose(env.randomization.low["inertia"], 2 * np.array(table["inertia"][0]))
+    for seed in range(5):
+        _, info = env.reset(seed=seed)
+        assert 0.0016 <= info["parameters"]["max_torque"] <= 0.0024

@@ -645,7 +645,7 @@ def _generate_constructor(cls) -> None:
         self.challenge_name, self.challenge = challenges.resolve(challenge)
         if isinstance(randomize, str):  # a preset's physics alone, without its noise
             validation.one_of("randomize", randomize, challenges.PRESET_NAMES)
-            chosen = cls.challenge_ranges.get(randomize, {})
+            chosen = variation.preset_ranges(self, randomize)
         elif randomize is None or isinstance(randomize, Mapping):
             chosen = randomize or {}
         else:
@@ -653,7 +653,7 @@ def _generate_constructor(cls) -> None:
                 "randomize must be None, a preset's name or a dict of argument name -> (low, high), "
                 f"got {validation.shown(randomize)}"
             )
-        ranges = {**cls.challenge_ranges.get(self.challenge_name, {}), **chosen}
+        ranges = {**variation.preset_ranges(self, self.challenge_name), **chosen}
         self.randomize, self.split = randomize, validation.one_of("split", split, variation.SPLITS)
         exclude = None
         if self.split == "test":
