@@ -804,7 +804,7 @@ def ladders_page() -> str:
     import gymnasium as gym
 
     import mech_envs
-    from mech_envs.registration import RUNGS
+    from mech_envs.registration import ACTUATORS, RUNGS, WEAK_BOUNDS
 
     lines = ["| rung | keyword arguments | harder because |", "|---|---|---|"]
     lines.append(
@@ -812,11 +812,13 @@ def ladders_page() -> str:
     )
     for rung, (kwargs, reason) in RUNGS.items():
         shown = ", ".join(f"`{k}={v!r}`" for k, v in kwargs.items())
+        if rung == "Weak":
+            shown += ", the actuator bound at the knee (the task table)"
         lines.append(f"| `-{rung}-v0` | {shown} | {reason} |")
     lines += [
         "",
-        "| task | ladder | test split: held-out box `nominal (1 ± w)` | training ranges of `-Randomized-v0` and `-Noisy-v0` |",
-        "|---|---|---|---|",
+        "| task | ladder | test split: held-out box `nominal (1 ± w)` | training ranges of `-Randomized-v0` and `-Noisy-v0` (`-Weak-v0`: scaled to its bound) | `-Weak-v0`'s bound |",
+        "|---|---|---|---|---|",
     ]
     for task, ladder in mech_envs.LADDERS.items():
         module, _, qualname = gym.spec(ladder[0]).entry_point.partition(":")
@@ -827,7 +829,12 @@ def ladders_page() -> str:
             for name, (low, high) in cls.challenge_ranges["medium"].items()
         )
         ids = "<br>".join(f"`{env_id}`" for env_id in ladder)
-        lines.append(f"| {task} | {ids} | {widths} | {medium} |")
+        weak = (
+            f"`{ACTUATORS[task]}={WEAK_BOUNDS[task]:.4g}`"
+            if task in WEAK_BOUNDS
+            else "none (the Noisy rung is the law's limit)"
+        )
+        lines.append(f"| {task} | {ids} | {widths} | {medium} | {weak} |")
     figure = DOCS / "_static" / "protocol.png"
     if figure.exists():
         lines += [

@@ -7,8 +7,9 @@
     env = gym.make("mech_envs/IntermediateAxis-v0")
 
 ``mech_envs.LADDERS`` holds each task's ladder of ids, easy to hard (``-v0``, ``-Randomized-v0``,
-``-Noisy-v0``: :data:`mech_envs.RUNGS` says what each rung adds); every id takes ``split="train"``
-(the default) or ``"test"``, physics disjoint from training's (:mod:`mech_envs.ladders`).
+``-Noisy-v0``, and ``-Weak-v0`` where the task has one: :data:`mech_envs.RUNGS` says what each rung
+adds); every id takes ``split="train"`` (the default) or ``"test"``, physics disjoint from
+training's (:mod:`mech_envs.ladders`).
 """
 
 from mech_envs.registration import ALL_IDS, ENV_IDS, LADDERS, RUNGS, register_envs

@@ -1,7 +1,8 @@
 """The benchmark's ladders: each task's ids easy to hard, their held-out split, and normalised scores.
 
-``mech_envs.LADDERS[task]`` is ``(task-v0, task-Randomized-v0, task-Noisy-v0)``
-(:data:`mech_envs.registration.RUNGS` says what each rung adds).  Every id takes ``split="train"``
+``mech_envs.LADDERS[task]`` is ``(task-v0, task-Randomized-v0, task-Noisy-v0[, task-Weak-v0])``
+(:data:`mech_envs.registration.RUNGS` says what each rung adds; the Weak rung cuts the actuator
+bound to where the classical law starts to fail, benchmarks/ladder_knee.py).  Every id takes ``split="train"``
 (the default) or ``split="test"``: a test episode draws each argument of the task's ``test_widths``
 from its held-out box ``nominal (1 ± w)`` *outside* the training range (the nominal value itself
 for a rung whose training does not vary it), so the two splits share no physics
@@ -93,22 +94,27 @@ def run_single_episodes(env, policy, seed: int, episodes: int) -> dict[str, list
 
 
 def references(
-    env_id: str, split: str = "test", episodes: int = EPISODES, seed: int = EVALUATION_SEED
+    env_id: str,
+    split: str = "test",
+    episodes: int = EPISODES,
+    seed: int = EVALUATION_SEED,
+    **kwargs,
 ) -> dict:
-    """Zero action's and the reference's episodes on ``split``, the same seeded episodes for both.
+    """Zero action's and the reference's episodes on ``split``, the same seeded episodes for both
+    (``kwargs``: the env's own arguments over the id's).
     The reference is :func:`mech_envs.controllers.classical_controller` told each episode's physics
     (run through a single env, whose attributes follow the episode's draws) and acting on what an
     agent sees (the corrupted observation, where the rung has a challenge): an oracle of the
     physics, not of the state."""
     from mech_envs.controllers import classical_controller
 
-    envs = gym.make_vec(env_id, num_envs=episodes, split=split)
+    envs = gym.make_vec(env_id, num_envs=episodes, split=split, **kwargs)
     try:
         zero = np.zeros((episodes, *envs.single_action_space.shape), dtype=np.float32)
         zero_runs = run_episodes(envs, lambda obs: zero, seed)
     finally:
         envs.close()
-    env = gym.make(env_id, split=split)
+    env = gym.make(env_id, split=split, **kwargs)
     try:
         controller = classical_controller(env)
         reference_runs = run_single_episodes(

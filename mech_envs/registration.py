@@ -37,8 +37,23 @@ _ENVS: dict[str, tuple] = {
 #: the eight tasks, each an id of its own physics at its default arguments
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)
 
+#: each task's actuator bound: the argument its top rung cuts (benchmarks/ladder_knee.py)
+ACTUATORS: dict[str, str] = {
+    "IntermediateAxis": "max_torque",
+    "DzhanibekovFlip": "max_torque",
+    "NutationDamping": "max_torque",
+    "HeavyTop": "max_torque",
+    "SlidingWedge": "max_accel",
+    "SphericalPendulum": "max_torque",
+    "SphericalPendulumSwingUp": "torque_ratio",
+    "KeplerTransfer": "max_thrust",
+    "ThreeBodyStationKeeping": "max_thrust",
+    "ThreeBodyTransfer": "max_thrust",
+}
+
 #: the rungs above each task's -v0, easy to hard (mech_envs.ladders): keyword arguments, and what
-#: makes the rung harder than the one below it
+#: makes the rung harder than the one below it; a task climbs the last one only where it has a
+#: bound in :data:`WEAK_BOUNDS`
 RUNGS: dict[str, tuple[dict, str]] = {
     "Randomized": (
         {"randomize": "medium"},
@@ -52,20 +67,41 @@ RUNGS: dict[str, tuple[dict, str]] = {
         "stuck observations, action noise and a one-step delay, missed torque or thrust, random "
         "pushes and slow drift of the physics within an episode",
     ),
+    "Weak": (
+        {"randomize": "medium", "challenge": "easy"},
+        "the noisy family with the actuator bound (`ACTUATORS`) cut to the knee of the classical "
+        "law: the smallest bound at which the reference still succeeds on >= 90 % of the test "
+        "split (benchmarks/ladder_knee.py), so every move must count and is still enough",
+    ),
 }
 
-#: task name -> its ladder of ids, easy to hard: the -v0, then one id per rung
-LADDERS: dict[str, tuple[str, ...]] = {
-    env_id.split("/")[1].rsplit("-", 1)[0]: (
-        env_id,
-        *(env_id.replace("-v0", f"-{rung}-v0") for rung in RUNGS),
-    )
-    for env_id in ENV_IDS
+#: task -> its actuator bound on the Weak rung: the knee fraction of benchmarks/ladder_knee.json
+#: times the nominal bound (tests/test_ladders.py holds them equal).  Absent where the knee is the
+#: nominal bound itself (the Noisy rung is then the law's limit) or where the law fails even there
+WEAK_BOUNDS: dict[str, float] = {
+    "IntermediateAxis": 0.35 * 0.005,
+    "DzhanibekovFlip": 0.7 * 0.005,
+    "NutationDamping": 0.7 * 0.01,
+    "HeavyTop": 0.18 * 0.003924,  # 0.2 M g R at the default top
+    "SphericalPendulum": 0.5 * 2.0,
+    "SphericalPendulumSwingUp": 0.5 * 0.25,
+    "ThreeBodyStationKeeping": 0.35 * 0.03,
 }
-for _task, _ladder in LADDERS.items():
-    _entry_point, _steps = _ENVS[_ladder[0]][:2]
-    for _id, (_kwargs, _) in zip(_ladder[1:], RUNGS.values()):
-        _ENVS[_id] = (_entry_point, _steps, _kwargs)
+
+#: task name -> its ladder of ids, easy to hard: the -v0, then one id per rung it climbs
+LADDERS: dict[str, tuple[str, ...]] = {}
+for _env_id in ENV_IDS:
+    _task = _env_id.split("/")[1].rsplit("-", 1)[0]
+    _entry_point, _steps = _ENVS[_env_id][:2]
+    _ladder = [_env_id]
+    for _rung, (_kwargs, _) in RUNGS.items():
+        if _rung == "Weak":
+            if _task not in WEAK_BOUNDS:
+                continue
+            _kwargs = {**_kwargs, ACTUATORS[_task]: WEAK_BOUNDS[_task]}
+        _ladder.append(_env_id.replace("-v0", f"-{_rung}-v0"))
+        _ENVS[_ladder[-1]] = (_entry_point, _steps, _kwargs)
+    LADDERS[_task] = tuple(_ladder)
 
 #: every registered id: the tasks and their rungs
 ALL_IDS: tuple[str, ...] = tuple(_ENVS)

@@ -4,13 +4,21 @@ and by draws), and scores normalise between zero action and the reference."""
 
 from __future__ import annotations
 
+import json
+import sys
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 import mech_envs
-from mech_envs import ladders, variation
+from mech_envs import ladders, registration, variation
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import ladder_knee  # noqa: E402
 
 RUNG_IDS = [env_id for ladder in mech_envs.LADDERS.values() for env_id in ladder]
 
@@ -27,6 +35,28 @@ def test_every_task_has_a_ladder_of_at_least_three_registered_rungs():
             assert ladders.rung_of(env_id) == (task, rank)
     with pytest.raises(ValueError, match="no ladder"):
         ladders.rung_of("CartPole-v1")
+
+
+def test_the_weak_rungs_sit_at_the_measured_knee():
+    """Each -Weak-v0's actuator bound is the knee fraction that benchmarks/ladder_knee.py measured
+    times the task's nominal bound; a task without one had its knee at the nominal bound or none."""
+    record = json.loads((ROOT / "benchmarks" / "ladder_knee.json").read_text())["tasks"]
+    assert set(registration.ACTUATORS) == set(mech_envs.LADDERS)
+    for task, ladder in mech_envs.LADDERS.items():
+        knee = record[task]["knee"]
+        if task not in registration.WEAK_BOUNDS:
+            assert knee in (None, 1.0), task
+            continue
+        assert ladder[-1] == f"mech_envs/{task}-Weak-v0"
+        bound = gym.spec(ladder[-1]).kwargs[registration.ACTUATORS[task]]
+        np.testing.assert_allclose(bound, knee * record[task]["nominal"], rtol=1e-12)
+        np.testing.assert_allclose(
+            record[task]["nominal"],
+            ladder_knee.nominal_bound(ladder[0], registration.ACTUATORS[task]),
+            rtol=1e-12,
+        )
+        below = [r for r in record[task]["rows"] if r["fraction"] < knee]
+        assert below and below[0]["success"] < ladder_knee.SOLVED  # the next cut fails the law
 
 
 @pytest.mark.parametrize("env_id", RUNG_IDS, ids=lambda i: i.split("/")[1])

@@ -273,6 +273,12 @@ def main(argv=None) -> None:
         "--tasks", nargs="*", default=None, help="--protocol: the ladders to run (default: all)"
     )
     parser.add_argument(
+        "--rungs",
+        nargs="*",
+        default=None,
+        help="--protocol: only these ids of those ladders (default: every rung)",
+    )
+    parser.add_argument(
         "--budget",
         type=positive_int,
         default=None,

@@ -1,7 +1,7 @@
 """The benchmark protocol over the ladders: fixed budgets, several seeds, the test split only.
 
-    python -m training.benchmark --protocol [--tasks IntermediateAxis ...] [--algo ppo]
-        [--budget 1e6] [--seeds 0 1 2 3 4] [--episodes 50] [--address ray://host:10001]
+    python -m training.benchmark --protocol [--tasks IntermediateAxis ...] [--rungs ID ...]
+        [--algo ppo] [--budget 1e6] [--seeds 0 1 2 3 4] [--episodes 50] [--address ray://host:10001]
 
 Every rung of every ladder (:data:`mech_envs.LADDERS`) trains ``--algo`` with the project's entry
 of the rung's task (training/hyperparams/<algo>.yml) for exactly ``--budget`` steps per seed on the
@@ -293,6 +293,11 @@ def run_protocol(args) -> None:
     if unknown:
         raise SystemExit(f"--tasks: unknown {unknown}; the ladders: {sorted(mech_envs.LADDERS)}")
     rungs = [env_id for task in tasks for env_id in mech_envs.LADDERS[task]]
+    if args.rungs:
+        strangers = sorted(set(args.rungs) - set(rungs))
+        if strangers:
+            raise SystemExit(f"--rungs: {strangers} are on none of the ladders {tasks}")
+        rungs = [env_id for env_id in rungs if env_id in args.rungs]
     budget = int(args.budget or BUDGETS[args.algo])
     seeds = args.seeds if args.seeds else list(SEEDS)
     out_root = str(args.out.resolve())
