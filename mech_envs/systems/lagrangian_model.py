@@ -517,15 +517,14 @@ class LagrangianModel:
         def slots(expr):
             return sp.sympify(expr).xreplace(to_slots)
 
-        def reads(symbols_used, skip=()):
-            lines = [f"    x_{i} = x[{i}]" for i in range(2 * n)]
-            lines.append(
-                f"    x_{2 * n} = x[{2 * n}]"
-                if self.explicitly_time_dependent
-                else f"    x_{2 * n} = 0.0"
-            )
-            lines += [f"    p_{k} = p[{k}]" for k in range(len(names))]
-            return lines
+        # every generated formula opens by reading the whole state and parameter record
+        reads = [f"    x_{i} = x[{i}]" for i in range(2 * n)]
+        reads.append(
+            f"    x_{2 * n} = x[{2 * n}]"
+            if self.explicitly_time_dependent
+            else f"    x_{2 * n} = 0.0"
+        )
+        reads += [f"    p_{k} = p[{k}]" for k in range(len(names))]
 
         m_ff, m_fd, b = self._lagrange_terms
         nf = len(self.free)
@@ -542,7 +541,7 @@ class LagrangianModel:
             "def rates(x, u, p, dx):",
             f'    """q\' and q\'\' (and 1 for t) of the state record under the controls ({key})."""',
         ]
-        lines += reads(None)
+        lines += reads
         lines += [f"    u_{k} = u[{k}]" for k in range(len(actuated) + len(self.driven))]
         lines += codegen.straight_line(outputs)
         # M a = r, M symmetric positive definite: elimination without pivoting, printed for nf
@@ -567,9 +566,7 @@ class LagrangianModel:
         if self.explicitly_time_dependent:
             lines.append(f"    dx[{2 * n}] = 1.0")
         lines += ["", ""]
-        lines += ["@formula", "def energy(x, p):", '    """T + V of the state record."""'] + reads(
-            None
-        )
+        lines += ["@formula", "def energy(x, p):", '    """T + V of the state record."""'] + reads
         lines += codegen.straight_line([("e", slots(self._to_symbols(self.T + self.V)))]) + [
             "    return e",
             "",
@@ -580,7 +577,7 @@ class LagrangianModel:
             "@formula",
             "def momenta(x, p, v):",
             '    """The momenta of the cyclic coordinates no control acts on."""',
-        ] + reads(None)
+        ] + reads
         if conserved:
             lines += codegen.straight_line(
                 [(f"v[{k}]", slots(self._momenta_symbols[q])) for k, q in enumerate(conserved)]
@@ -590,7 +587,7 @@ class LagrangianModel:
             "@formula",
             "def terminate(x, p):",
             '    """The user\'s termination condition."""',
-        ] + reads(None)
+        ] + reads
         if terminate is None or terminate is sp.false or terminate is False:
             lines.append("    return False")
         else:
@@ -788,7 +785,6 @@ class LagrangianSystem(System):
             self._energy_h = lam(args, [h])
             momenta = {q: p_sym[q] for q in model.cyclic_coordinates}
             jacobi = None
-        self._args_count = len(args)
         self._momenta = lam(args, list(momenta.values())) if momenta else None
         self._momentum_names = [f"p_{q.func.__name__}" for q in momenta]
         self._jacobi = None
