@@ -1,5 +1,5 @@
-"""Your own system from T and V: :class:`LagrangianModel` (the notes' seven-step procedure as code,
-:mod:`mech_envs.systems.lagrangian_model`) and :func:`register`, which makes a model a Gymnasium id
+"""Your own system from T and V: :class:`LagrangianModel` (Lagrange's equations derived from
+``L = T - V`` by sympy, :mod:`mech_envs.systems.lagrangian_model`) and :func:`register`, which makes a model a Gymnasium id
 (:class:`~mech_envs.envs.lagrangian_env.LagrangianEnv`).
 
 This module is the front door only: the model (physics, below the envs) and the env (a task over

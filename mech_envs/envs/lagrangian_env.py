@@ -141,7 +141,10 @@ class LagrangianEnv(MechEnv):
     * v0: initial version (numpy hooks over a lambdified system).
 
     ## References
-    The course notes §2.1 (the seven-step procedure); Goldstein, *Classical Mechanics* ch. 1-2, 8.
+    Goldstein, *Classical Mechanics* (3rd ed.) §1.3-1.6 (constraints, generalised coordinates and
+    forces, Lagrange's equations from T and V), §2.6 (cyclic coordinates and their conserved
+    momenta), §8.1 (the Legendre transform to H and Hamilton's equations); Arnold, *Mathematical
+    Methods of Classical Mechanics* §13-15.
 
     >>> import sympy as sp
     >>> t = sp.symbols("t"); theta = sp.Function("theta")(t)

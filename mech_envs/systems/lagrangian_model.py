@@ -1,16 +1,21 @@
-"""The notes' seven-step Lagrangian procedure as code: symbolic T and V -> equations of motion.
+"""Lagrange's method as code: symbolic T and V -> equations of motion.
 
-Steps 1-5 (degrees of freedom, coordinates, V, T, L = T - V) are the user's: write ``T`` and ``V``
-as sympy expressions in coordinate functions ``q(t)`` and their derivatives.  Steps 6-7 (the
-derivatives and Lagrange's equations, eq. 1 of the notes with generalised forces ``Q_i`` on the
-right) are :class:`LagrangianModel`'s::
+The method is the textbook one (Goldstein, *Classical Mechanics*, 3rd ed., §1.3-1.6; Arnold,
+*Mathematical Methods of Classical Mechanics*, §13).  Choosing the degrees of freedom and their
+generalised coordinates and writing the kinetic and potential energies (so ``L = T - V``) is the
+user's part: ``T`` and ``V`` as sympy expressions in coordinate functions ``q(t)`` and their
+derivatives.  Differentiating L and writing Lagrange's equations, with the generalised forces
+``Q_i`` of the forces V does not account for (the controls) on the right (Goldstein §1.4-1.5), is
+:class:`LagrangianModel`'s::
 
     d/dt (∂L/∂q_i') - ∂L/∂q_i = Q_i,   i.e.   M(q, t) q'' + b(q, q', t) = Q
 
 with the mass matrix ``M_ij = ∂²L/∂q_i'∂q_j'`` and ``b_i = Σ_j (∂²L/∂q_i'∂q_j) q_j' + ∂²L/∂q_i'∂t
-- ∂L/∂q_i``.  The model also finds the cyclic coordinates (absent from L, §2.2), their conserved
-conjugate momenta, the Hamiltonian by Legendre transform and Hamilton's 2n first-order equations
-(§2.4), and turns all of it into a numerically fast :class:`~mech_envs.systems.base.System`
+- ∂L/∂q_i`` (the chain rule applied to ``d/dt ∂L/∂q_i'``).  The model also finds the cyclic
+coordinates (absent from L) and their conserved conjugate momenta ``∂L/∂q_i'`` (Goldstein §2.6
+and §8.2; Arnold §20, Noether's theorem), the Hamiltonian by the Legendre transform of L in the
+velocities and Hamilton's 2n first-order equations (Goldstein §8.1; Arnold §14-15), and turns
+all of it into a numerically fast :class:`~mech_envs.systems.base.System`
 (:meth:`LagrangianModel.to_system`) batched over leading axes.
 
 Only sympy expressions are accepted, never strings: nothing here calls ``eval`` or
@@ -18,8 +23,8 @@ Only sympy expressions are accepted, never strings: nothing here calls ``eval`` 
 
 Two kinds of time dependence are supported, and they enter the state differently:
 
-* **explicit time** (a constraint that moves on a schedule, e.g. the notes' wedge at constant
-  velocity, ``x = v t + q cos α``): L depends on ``t`` itself, so the system's state gets ``t``
+* **explicit time** (a constraint that moves on a schedule, a rheonomous one in Goldstein §1.3:
+  e.g. a block sliding on a wedge that moves at constant velocity, ``x = v t + q cos α``): L depends on ``t`` itself, so the system's state gets ``t``
   appended as its last component, with ``t' = 1``.  The state stays a complete description and
   the derivative stays a function of the state alone, as the integrators require.
 * **driven coordinates** (a constraint moved by an actuator, e.g. a wedge whose acceleration the
@@ -28,7 +33,7 @@ Two kinds of time dependence are supported, and they enter the state differently
   Lagrange's equations are then written only for the free coordinates, with ``M_fd u_d`` moved
   to the right-hand side.
 
-Example (the notes' spherical pendulum, θ = 0 upright)::
+Example (the spherical pendulum, θ = 0 upright)::
 
     t = sp.symbols("t"); m, l, g = sp.symbols("m l g", positive=True)
     theta, phi = sp.Function("theta")(t), sp.Function("phi")(t)
@@ -292,7 +297,7 @@ class LagrangianModel:
 
     @cached_property
     def equations_of_motion(self) -> list[sp.Eq]:
-        """Lagrange's equations (notes eq. 1) ``d/dt(∂L/∂q') - ∂L/∂q = Q``, one per free coordinate."""
+        """Lagrange's equations ``d/dt(∂L/∂q') - ∂L/∂q = Q``, one per free coordinate (Goldstein §1.4)."""
         t = self.time
         out = []
         for q in self.free:
@@ -324,7 +329,7 @@ class LagrangianModel:
         solution = m_ff.LUsolve(rhs)
         return {q: sp.simplify(self._to_functions(solution[k])) for k, q in enumerate(self.free)}
 
-    # ----- symmetries (§2.2) -------------------------------------------------------------------
+    # ----- symmetries: cyclic coordinates (Goldstein §2.6, §8.2) -------------------------------
     @cached_property
     def cyclic_coordinates(self) -> list:
         """Free coordinates absent from L: their conjugate momenta are conserved (with Q = 0)."""
@@ -352,7 +357,7 @@ class LagrangianModel:
         explicit = [self.time] + [self._q[d] for d in self.driven]
         return all(sp.simplify(sp.diff(self._L, s)) == 0 for s in explicit)
 
-    # ----- the Hamiltonian (§2.4) -----------------------------------------------------------
+    # ----- the Hamiltonian: Legendre transform of L (Goldstein §8.1) ---------------------------
     @cached_property
     def momenta(self) -> dict:
         """The momentum function ``p_<name>(t)`` conjugate to each free coordinate."""
@@ -379,7 +384,7 @@ class LagrangianModel:
 
     @cached_property
     def hamilton_equations(self) -> list[sp.Eq]:
-        """The 2n first-order equations ``q' = ∂H/∂p``, ``p' = -∂H/∂q + Q`` (notes eq. 2)."""
+        """The 2n first-order equations ``q' = ∂H/∂p``, ``p' = -∂H/∂q + Q`` (Goldstein §8.1; Arnold §15)."""
         h, p_sym = self._hamiltonian_symbols
 
         def back(e):
