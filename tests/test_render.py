@@ -204,6 +204,18 @@ def test_the_font_draws_its_glyphs():
     text.draw_text(image, 195, -4, "x", (0, 0, 0), scale=2)
 
 
+def test_the_font_file_is_package_data():
+    """The glyphs live in a data file beside the module: pyproject.toml must ship it in the wheel
+    (setuptools leaves out a package's non-Python files that package-data does not name)."""
+    import pathlib
+
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert text.FONT_FILE in data["package-data"]["mech_envs.render"]
+    assert (root / "mech_envs" / "render" / text.FONT_FILE).is_file()
+
+
 @pytest.mark.parametrize("direction", ["left", "right", "up", "down"])
 def test_the_dials_take_the_users_zero_direction(direction):
     """At q = 0 the hand points where ``zero_direction`` says, and the caption names the system."""
