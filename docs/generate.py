@@ -169,10 +169,11 @@ def write_if_changed(path: Path, text: str) -> None:
 
 # ----- the figures ---------------------------------------------------------------------------------
 def source_key(*extra: Path) -> str:
-    """A hash of everything a figure depends on: the package's files and this script (and the
-    files ``extra``)."""
+    """A hash of everything a figure depends on: the package's files (its code and its data, the
+    font) and this script (and the files ``extra``)."""
     digest = hashlib.sha256()
-    for path in sorted((ROOT / "mech_envs").rglob("*.py")) + [Path(__file__), *extra]:
+    package = [p for p in (ROOT / "mech_envs").rglob("*") if p.suffix in (".py", ".txt")]
+    for path in sorted(package) + [Path(__file__), *extra]:
         digest.update(str(path.relative_to(ROOT)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
