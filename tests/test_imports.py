@@ -1,12 +1,41 @@
-"""The import graph of mech_envs and training is a ladder: no module reaches itself through its
-imports, whether they are at the top of a file or inside a function (a lazy import that breaks a
-circle at run time still ties the two files into one room)."""
+"""The import graph of mech_envs, training and the benchmarks is a ladder, read from the source
+with ast: no module reaches itself through its imports, and no import points up the ladder's rungs
+(docs/architecture.md, "The layers").  Imports count wherever they stand, at the top of a file or
+inside a function: a lazy import that breaks a circle at run time still ties the two files into
+one room."""
 
 import ast
 import pathlib
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("mech_envs", "training")
+PACKAGES = ("mech_envs", "training", "benchmarks")
+
+#: the rungs, bottom first: a module may import its own rung and the ones below it.  A module's
+#: rung is that of the longest name here that is it or a package holding it.
+LADDER = (
+    (
+        "foundations",
+        (
+            "mech_envs.arrays",
+            "mech_envs.validation",
+            "mech_envs.fast",
+            "mech_envs.codegen",
+            "mech_envs.integrators",
+            "mech_envs.formula",
+            "mech_envs.rotations",
+        ),
+    ),
+    ("physics", ("mech_envs.systems",)),
+    ("pictures", ("mech_envs.render",)),
+    ("the task contract", ("mech_envs.envs.compiled", "mech_envs.envs.task")),
+    ("what varies", ("mech_envs.variation", "mech_envs.challenges")),
+    ("one env", ("mech_envs.envs.base",)),
+    ("the tasks", ("mech_envs.envs",)),
+    ("batches", ("mech_envs.vector", "mech_envs.sb3", "mech_envs.wrappers")),
+    ("the front", ("mech_envs",)),  # registry, ladders, controllers, lagrangian, the package
+    ("training", ("training",)),
+    ("benchmarks", ("benchmarks",)),
+)
 
 
 def modules() -> dict[str, pathlib.Path]:
@@ -71,10 +100,47 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-def test_the_import_graph_has_no_circle():
+def rung(name: str) -> int:
+    """The index in LADDER of the rung that holds module ``name``."""
+    best, found = -1, None
+    for k, (_, prefixes) in enumerate(LADDER):
+        for prefix in prefixes:
+            if (name == prefix or name.startswith(prefix + ".")) and len(prefix) > best:
+                best, found = len(prefix), k
+    if found is None:
+        raise LookupError(f"{name} stands on no rung of the ladder: give it one in LADDER")
+    return found
+
+
+def graph() -> dict[str, set[str]]:
     known = modules()
-    graph = {name: imports(name, path, known) for name, path in known.items()}
-    assert cycles(graph) == []
+    return {name: imports(name, path, known) for name, path in known.items()}
+
+
+def test_the_import_graph_has_no_circle():
+    found = cycles(graph())
+    assert not found, "import circles (each a set of modules that reach one another): " + "; ".join(
+        " <-> ".join(c) for c in found
+    )
+
+
+def test_no_import_points_up_the_ladder():
+    up = [
+        f"{a} ({LADDER[rung(a)][0]}) imports {b} ({LADDER[rung(b)][0]})"
+        for a, targets in sorted(graph().items())
+        for b in sorted(targets)
+        if rung(b) > rung(a)
+    ]
+    assert not up, "imports up the ladder:\n" + "\n".join(up)
+
+
+def test_every_module_stands_on_a_rung():
+    for name in modules():
+        rung(name)
+    assert LADDER[rung("mech_envs.systems.lagrangian_model")][0] == "physics"
+    assert LADDER[rung("mech_envs.envs.base")][0] == "one env"
+    assert LADDER[rung("mech_envs.envs.lagrangian_env")][0] == "the tasks"
+    assert LADDER[rung("mech_envs.lagrangian")][0] == "the front"
 
 
 def test_the_cycle_finder_finds_a_circle():
