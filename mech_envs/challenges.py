@@ -164,7 +164,6 @@ def resolve(challenge) -> tuple[str, Challenge]:
 # ----- the per-row random stream -----------------------------------------------------------------
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
-_STREAM = np.uint64(0xD1B54A32D192ED03)
 _S30, _S27, _S31, _S11 = (np.uint64(k) for k in (30, 27, 31, 11))
 #: the draws of one step, by purpose (each its own place in the stream)
 _PLACES = {
@@ -226,16 +225,9 @@ def _normal_at(key, count, place, j):
 _hash, _uniform_at, _normal_at = inline(_hash), inline(_uniform_at), inline(_normal_at)
 
 
-def _uniform_rows(key, count, place, width, out):
-    """``out`` (B, width): uniforms of rows with ``key`` (B,) at step ``count`` (B,), for ``place``."""
-    for r in range(key.shape[0]):
-        for j in range(width):
-            out[r, j] = _uniform_at(key[r], count[r], place, j)
-    return out
-
-
 def _gaussian_rows(key, count, place, width, out):
-    """``out`` (B, width): standard normal draws (:func:`_normal_at`) at ``place``."""
+    """``out`` (B, width): standard normal draws (:func:`_normal_at`) of rows with ``key`` (B,) at
+    step ``count`` (B,), for ``place``."""
     for r in range(key.shape[0]):
         for j in range(width):
             out[r, j] = _normal_at(key[r], count[r], place, j)
@@ -309,13 +301,8 @@ def _observe_rows(
 
 # compiled where numba is (a step's draws for 4096 rows in tens of µs; numpy's uint64 arrays took
 # milliseconds), the same loops in Python without it; one process uses one of the two throughout
-_uniform_rows, _gaussian_rows = njit(_uniform_rows), njit(_gaussian_rows)
+_gaussian_rows = njit(_gaussian_rows)
 _act_rows, _observe_rows = njit(_act_rows), njit(_observe_rows)
-
-
-def _uniform(key, count, place, width) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        return _uniform_rows(key, count, place, width, np.empty((key.shape[0], width)))
 
 
 def _gaussian(key, count, place, width) -> np.ndarray:
