@@ -83,19 +83,19 @@ def sweep(tasks, episodes: int, fractions=FRACTIONS) -> dict:
             "argument": argument,
             "nominal": nominal,
             "knee": knee(successes),
+            "episodes": episodes,
             "rows": rows,
         }
-        save({task: out[task]}, episodes)
+        save({task: out[task]})
     return out
 
 
-def save(tasks: dict, episodes: int) -> dict:
+def save(tasks: dict) -> dict:
     """Merge ``tasks`` into :data:`RECORD` (other tasks' entries kept) and return the record."""
     record = json.loads(RECORD.read_text()) if RECORD.exists() else {"tasks": {}}
     record["tasks"].update(tasks)
     record["tasks"] = {t: record["tasks"][t] for t in mech_envs.LADDERS if t in record["tasks"]}
     record["measured"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    record["episodes"] = episodes
     RECORD.write_text(json.dumps(record, indent=1) + "\n")
     return record
 
@@ -115,7 +115,7 @@ def plot(record: dict, path: Path) -> None:
     ax.set_xscale("log")
     ax.set_xticks(FRACTIONS, [f"{f:g}" for f in FRACTIONS])
     ax.set_xlabel("actuator bound / nominal (the -Noisy-v0 rung, test split)")
-    ax.set_ylabel("reference success, % of 50 episodes")
+    ax.set_ylabel("reference success, % of the test episodes")
     ax.set_title("Where the classical law starts to fail")
     ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.grid(alpha=0.3)
@@ -152,7 +152,7 @@ def main() -> None:
     args = parser.parse_args()
     if not args.plot:
         sweep(args.tasks, args.episodes, sorted(args.fractions, reverse=True))
-    record = save({}, args.episodes)
+    record = save({})
     plot(record, FIGURE)
     print(table(record))
 
