@@ -12,6 +12,7 @@ from mech_envs.vector import vector_entry_point
 _ENVS: dict[str, tuple] = {
     "mech_envs/IntermediateAxis-v0": ("mech_envs.envs.intermediate_axis:IntermediateAxisEnv", 300),
     "mech_envs/DzhanibekovFlip-v0": ("mech_envs.envs.dzhanibekov_flip:DzhanibekovFlipEnv", 800),
+    "mech_envs/Reorientation-v0": ("mech_envs.envs.reorientation:ReorientationEnv", 400),
     "mech_envs/NutationDamping-v0": ("mech_envs.envs.nutation_damping:NutationDampingEnv", 300),
     "mech_envs/HeavyTop-v0": ("mech_envs.envs.heavy_top:HeavyTopEnv", 400),
     "mech_envs/SlidingWedge-v0": ("mech_envs.envs.sliding_wedge:SlidingWedgeEnv", 200),

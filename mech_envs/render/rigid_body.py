@@ -40,12 +40,14 @@ def draw_box_body(
     cone_angle: float | None = None,
     size: int = 400,
     target_sign: float = 1.0,
+    target_attitude: np.ndarray | None = None,
 ) -> np.ndarray:
     """A free rigid body: shaded box, principal axes (1 red, 2 green, 3 blue), the angular momentum
     direction (black, fixed in space), the angular velocity w (orange), and — for a task that holds
     w near a body axis — that target axis' cone of half-angle ``cone_angle`` (dashed outline; about
-    the axis' negative end for ``target_sign < 0``, a flipped spin); a legend in the bottom-left
-    corner names the lines."""
+    the axis' negative end for ``target_sign < 0``, a flipped spin) — or, for a task that turns the
+    body to an attitude, the axes that attitude ``target_attitude`` (a quaternion) puts the body's at
+    (dashed, in the body axes' colours); a legend in the bottom-left corner names the lines."""
     half = box_half_sizes(inertia)
     half = np.maximum(half, 0.04 * half.max()) / half.max()  # largest half-side = 1
     canvas = Canvas(size, size, extent=2.4)
@@ -84,6 +86,12 @@ def draw_box_body(
                 f"{'-' if target_sign < 0 else ''}{target_axis + 1}",
             )
         )
+    if target_attitude is not None:
+        goal = rotations.to_matrix(np.asarray(target_attitude, dtype=float)).T
+        for i in range(3):
+            tip, _ = project(1.5 * max(half[i], 0.5) * goal[i])
+            canvas.dashed(np.vstack([np.zeros(2), tip]), AXIS_COLORS[i], 2.0)
+        legend.append((TARGET_COLOR, "target: the body axes there (dashed)"))
     w = rotation @ state[4:7]
     if np.linalg.norm(w) > 0:
         tip = project(2.0 * w / np.linalg.norm(w))[0]
