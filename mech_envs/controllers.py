@@ -16,6 +16,7 @@ from mech_envs.envs.heavy_top import HeavyTopEnv
 from mech_envs.envs.intermediate_axis import IntermediateAxisEnv
 from mech_envs.envs.kepler_transfer import KeplerTransferEnv
 from mech_envs.envs.nutation_damping import NutationDampingEnv
+from mech_envs.envs.reorientation import ReorientationEnv
 from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
 from mech_envs.envs.spherical_pendulum import SphericalPendulumEnv
 from mech_envs.envs.spherical_pendulum_swing_up import SphericalPendulumSwingUpEnv
@@ -90,6 +91,44 @@ class FlipCatch(Controller):
         angle = np.arccos(np.clip(-w[..., 1:2] / np.maximum(speed, 1e-300), -1.0, 1.0))
         hold = spin_hold(w, inertia, target, self.gain, e.max_torque)
         return np.where(angle < self.engage_angle, hold, 0.0)
+
+
+class EigenaxisSlew(Controller):
+    """Wie's quaternion feedback for rest-to-rest eigenaxis slews under rate and torque limits
+    (Wie & Lu 1995; Wie, *Space Vehicle Dynamics and Control* §7.3):
+    ``τ = w x (I w) - I (2 k sat(q_v) + c w)``, with ``q_v = sin(φ/2) ê`` the attitude error's vector
+    part (Reorientation-v0's observation) and ``sat`` limiting ``|2 k q_v|`` to ``c · max_rate``
+    along itself.
+
+    The gyroscopic term cancelled, the body rate obeys ``w' = -2 k sat(q_v) - c w``: from rest, every
+    term lies along ê, so the body turns about the eigenaxis, spinning up toward ``max_rate`` while
+    the attitude term is saturated and braking as a damped oscillator (``2 k q_v ≈ k φ ê``: natural
+    rate ``sqrt(k)``) once it is not.  Where a component would exceed the bound, the steering part
+    ``-I (2 k sat(q_v) + c w)`` is scaled down as a whole beside the gyroscopic part (the direction
+    of w', hence the eigenaxis, kept), rather than the torque clipped per axis."""
+
+    def __init__(self, env, gain: float = 1.0, damping: float = 2.0, max_rate: float = 0.5):
+        super().__init__(env)
+        self.gain, self.damping, self.max_rate = gain, damping, max_rate
+
+    def __call__(self, obs):
+        e = self.env
+        inertia = e.system.inertia
+        q_v = obs[..., 1:4]
+        w = obs[..., 4:7] * e.rate_scale
+        pull = 2.0 * self.gain * q_v
+        size = np.linalg.norm(pull, axis=-1, keepdims=True)
+        limit = self.damping * self.max_rate
+        pull = pull * np.minimum(1.0, limit / np.maximum(size, 1e-300))
+        gyroscopic = rotations.cross(w, inertia * w)
+        steer = -inertia * (pull + self.damping * w)
+        # the largest share λ <= 1 of the steering torque that the bound leaves beside the
+        # gyroscopic one, |g_i + λ s_i| <= u on every axis: the direction of w' (the eigenaxis) kept
+        bound = max(e.max_torque, 1e-300)
+        room = np.sign(steer) * bound - gyroscopic
+        share = np.where(np.abs(steer) > 0, room / np.where(steer == 0, 1.0, steer), np.inf)
+        share = np.clip(np.min(share, axis=-1, keepdims=True), 0.0, 1.0)
+        return np.clip((gyroscopic + share * steer) / bound, -1.0, 1.0)
 
 
 class NutationDampingPD(Controller):
@@ -457,6 +496,7 @@ class JacobiTransfer(Controller):
 _CONTROLLERS = {
     IntermediateAxisEnv: IntermediateAxisPD,
     DzhanibekovFlipEnv: FlipCatch,
+    ReorientationEnv: EigenaxisSlew,
     NutationDampingEnv: NutationDampingPD,
     HeavyTopEnv: HeavyTopPD,
     SlidingWedgeEnv: SlidingWedgePD,
