@@ -57,6 +57,7 @@ PHYSICS_TESTS = (
     "test_spherical_pendulum.py",
     "test_spherical_pendulum_swing_up.py",
     "test_dzhanibekov_flip.py",
+    "test_reorientation.py",
     "test_gravitation.py",
     "test_user_systems.py",
     "test_task.py",
@@ -100,6 +101,13 @@ FIGURES_OF = {
         DEG,
         (("success below", "success_angle", DEG),),
         uncontrolled=True,  # the free flip and the flip back: the orbit the task catches
+    ),
+    "mech_envs/Reorientation-v0": Figure(
+        "attitude_error",
+        "attitude error φ (°)",
+        DEG,
+        (("success below", "success_angle", DEG),),
+        log=True,
     ),
     "mech_envs/NutationDamping-v0": Figure(
         "transverse_rate",

@@ -18,6 +18,7 @@ from mech_envs.render.rigid_body import top_camera
 KEY_NUMBER = {
     "mech_envs/IntermediateAxis-v0": lambda i: f"{np.degrees(i['spin_angle']):5.1f}°",
     "mech_envs/DzhanibekovFlip-v0": lambda i: f"{np.degrees(i['flip_angle']):5.1f}°",
+    "mech_envs/Reorientation-v0": lambda i: f"φ {np.degrees(i['attitude_error']):6.2f}°",
     "mech_envs/NutationDamping-v0": lambda i: f"{i['transverse_rate']:.4f} rad/s",
     "mech_envs/HeavyTop-v0": lambda i: f"{np.degrees(i['inclination']):5.1f}°",
     "mech_envs/SlidingWedge-v0": lambda i: f"error {i['position_error']:+.2f}",

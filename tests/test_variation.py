@@ -45,6 +45,10 @@ RANGES = {
         {"inertia": ((0.45, 0.3, 0.2), (0.5, 0.36, 0.28)), "max_torque": (0.004, 0.006)},
         {"spin_rate": (0.8, 1.2), "hold_time": (20.0, 40.0)},
     ],
+    "mech_envs/Reorientation-v0": [
+        {"inertia": ((0.45, 0.3, 0.2), (0.5, 0.36, 0.28)), "max_torque": (0.04, 0.06)},
+        {"rate_scale": (0.4, 0.6), "success_angle": (0.01, 0.03)},
+    ],
     "mech_envs/NutationDamping-v0": [
         {"inertia": ((0.4, 0.4, 0.55), (0.4, 0.4, 0.65)), "max_torque": (0.008, 0.012)},
         {"spin_rate": (0.8, 1.2), "transverse_rate": ((0.04, 0.15), (0.06, 0.25))},
