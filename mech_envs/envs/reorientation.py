@@ -15,6 +15,7 @@ from mech_envs import challenges, validation
 from mech_envs.envs.intermediate_axis import A, IntermediateAxisEnv, U
 from mech_envs.envs.rigid_body_common import (
     FREE_BODY_RECORD,
+    MAX_TURN_PER_SUBSTEP,
     FreeBodyTask,
     V,
     X,
@@ -120,9 +121,15 @@ class ReorientationEnv(FreeBodyTask):
     ``(qx, qy, qz) = sin(φ/2) ê``: the eigenaxis in body axes (the same in the target's), scaled.
 
     ## Rewards
-    With φ the attitude error: ``r = -φ / π - rate_cost · |w| / rate_scale - action_cost · |action|²``
-    per step.  Every step costs until the body is held at the target, when the episode ends: a
-    faster slew earns more.
+    With φ the attitude error, per step,
+
+        r = -log(1 + φ / success_angle) / log(1 + π / success_angle) - rate_cost · |w| / rate_scale
+            - action_cost · |action|²
+
+    (the attitude term runs from -1 at φ = π to 0 at the target, steepest within a few degrees of
+    it, where the 1° of success is decided; with ``-φ / π`` instead, PPO slewed to within 2.4° and
+    stopped there, 0 % success).  Every step costs until the body is held at the target, when the
+    episode ends: a faster slew earns more.
 
     ## Starting State
     At rest (``w = 0``) in a uniformly random attitude (a normalised 4-D Gaussian).
@@ -156,7 +163,7 @@ class ReorientationEnv(FreeBodyTask):
     >>> obs.shape, env.action_space.shape, float(obs[0]) >= 0.0
     ((7,), (3,), True)
     >>> obs, reward, terminated, truncated, info = env.step([0.0, 0.0, 0.0])
-    >>> round(info["rate"], 12), terminated, reward == -info["attitude_error"] / 3.141592653589793
+    >>> round(info["rate"], 12), terminated, -1.0 <= reward == info["reward_attitude"] < 0.0
     (0.0, False, True)
     """
 
@@ -225,7 +232,14 @@ class ReorientationEnv(FreeBodyTask):
     )
 
     def setup(self, render_mode):
-        # the free-body record's rate unit (FreeBodyTask's turn-limit check reads it too)
+        # the free-body record's rate unit; FreeBodyTask's turn-limit check reads it too, so that a
+        # body turning at the observation's unit is one that RK4 follows (refused here by its name)
+        turn = self.rate_scale * self.dt / self.substeps
+        if turn > MAX_TURN_PER_SUBSTEP:
+            raise ValueError(
+                f"rate_scale * dt / substeps = {turn:.3g} rad exceeds {MAX_TURN_PER_SUBSTEP} rad "
+                "per RK4 substep: raise substeps (or lower rate_scale)"
+            )
         self.spin_rate = self.rate_scale
         self.start_free_body(RigidBody(self.inertia), render_mode)
         b = self.observation_bound
@@ -289,7 +303,9 @@ class ReorientationEnv(FreeBodyTask):
     @staticmethod
     @formula
     def reward(x0, x, a, m, p, terms):
-        terms[T.attitude] = -m[M.attitude_error] / np.pi
+        terms[T.attitude] = -np.log1p(m[M.attitude_error] / p[P.success_angle]) / np.log1p(
+            np.pi / p[P.success_angle]
+        )
         terms[T.rate] = -p[P.rate_cost] * norm3(x[X.w1], x[X.w2], x[X.w3]) / p[P.spin_rate]
         terms[T.action] = -p[P.action_cost] * (
             (a[A.tau1] * a[A.tau1] + a[A.tau2] * a[A.tau2]) + a[A.tau3] * a[A.tau3]
