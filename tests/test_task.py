@@ -28,6 +28,8 @@ def _doomed(env, state):
 
     state = state.copy()
     if isinstance(env.system, RigidBody):  # spinning 5 rad a substep, ten times the limit
+        if not np.linalg.norm(state[4:]) > 0:  # a start at rest (Reorientation): about axis 1
+            state[4:] = (1.0, 0.0, 0.0)
         state[4:] *= 5.0 / (env.dt / env.substeps) / np.linalg.norm(state[4:])
     elif isinstance(env.system, SlidingWedge):  # the ball's speed overflows in the first substep
         state[1] = 1e308

@@ -40,6 +40,22 @@ mech_envs/IntermediateAxis-v0:
   learning_rate: lin_1e-3
   ent_coef: 0.0
 
+# Reorientation: IntermediateAxis' shape; solved (20 held-out episodes at the classical
+# controller's 100 %) after 1M steps, 145 s of training on 2 shared cores (seed 0); the model at 2M
+# steps: 100 % of seeds 10000-10049, return -71.6 (the classical controller's -70.1).
+mech_envs/Reorientation-v0:
+  n_envs: 128
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 64
+  batch_size: 2048
+  gae_lambda: 0.95
+  gamma: 0.99
+  n_epochs: 8
+  learning_rate: lin_1e-3
+  ent_coef: 0.0
+
 mech_envs/NutationDamping-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
