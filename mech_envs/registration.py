@@ -42,6 +42,7 @@ ENV_IDS: tuple[str, ...] = tuple(_ENVS)
 ACTUATORS: dict[str, str] = {
     "IntermediateAxis": "max_torque",
     "DzhanibekovFlip": "max_torque",
+    "Reorientation": "max_torque",
     "NutationDamping": "max_torque",
     "HeavyTop": "max_torque",
     "SlidingWedge": "max_accel",
@@ -82,6 +83,7 @@ RUNGS: dict[str, tuple[dict, str]] = {
 WEAK_BOUNDS: dict[str, float] = {
     "IntermediateAxis": 0.35 * 0.005,
     "DzhanibekovFlip": 0.7 * 0.005,
+    "Reorientation": 0.7 * 0.05,
     "NutationDamping": 0.7 * 0.01,
     "HeavyTop": 0.18 * 0.003924,  # 0.2 M g R at the default top
     "SphericalPendulum": 0.5 * 2.0,
