@@ -24,6 +24,7 @@ _ENVS: dict[str, tuple] = {
         400,
     ),
     "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.kepler_transfer:KeplerTransferEnv", 500),
+    "mech_envs/KeplerRendezvous-v0": ("mech_envs.envs.kepler_rendezvous:KeplerRendezvousEnv", 40),
     "mech_envs/ThreeBodyStationKeeping-v0": (
         "mech_envs.envs.three_body_station_keeping:ThreeBodyStationKeepingEnv",
         400,

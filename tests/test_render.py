@@ -24,6 +24,7 @@ KEY_NUMBER = {
     "mech_envs/SphericalPendulum-v0": lambda i: f"ψ {np.degrees(i['tilt']):5.1f}°",
     "mech_envs/SphericalPendulumSwingUp-v0": lambda i: f"ψ {np.degrees(i['tilt']):5.1f}°",
     "mech_envs/KeplerTransfer-v0": lambda i: f"a {i['a']:.3f} AU",
+    "mech_envs/KeplerRendezvous-v0": lambda i: f"mass {i['mass_kg']:7.2f} kg",
     "mech_envs/ThreeBodyStationKeeping-v0": lambda i: f"L1 {i['distance_from_l1']:.5f}",
     "mech_envs/ThreeBodyTransfer-v0": lambda i: f"Moon {i['distance_from_moon']:.3f}",
 }

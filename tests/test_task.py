@@ -25,6 +25,7 @@ needs_numba = pytest.mark.skipif(fast.numba is None, reason="numba is not instal
 def _doomed(env, state):
     """A state whose next step is numerically bad on both drivers (non-finite, or too coarse an RK4 step)."""
     from mech_envs.systems.gravitation import NBody, TwoBody
+    from mech_envs.systems.low_thrust import RocketTwoBody
 
     state = state.copy()
     if isinstance(env.system, RigidBody):  # spinning 5 rad a substep, ten times the limit
@@ -33,7 +34,7 @@ def _doomed(env, state):
         state[1] = 1e308
     elif isinstance(env.system, SphericalPendulum):  # |v|² overflows
         state[3:] *= 1e200 / np.linalg.norm(state[3:])
-    elif isinstance(env.system, TwoBody):  # 1e-160 AU from the Sun: |r|³ underflows to 0
+    elif isinstance(env.system, (TwoBody, RocketTwoBody)):  # 1e-160 AU: |r|³ underflows to 0
         state[:3] *= 1e-160 / np.linalg.norm(state[:3])
     elif isinstance(env.system, NBody):  # the craft's speed overflows in the RK4 sum
         state[-3] = 1.7e308

@@ -69,6 +69,10 @@ RANGES = {
         {"max_thrust": (0.5, 1.5)},
         {"target_orbit": ((1.4, 0.0), (1.6, 0.1))},
     ],
+    "mech_envs/KeplerRendezvous-v0": [
+        {"max_thrust_n": (0.45, 0.55)},
+        {"specific_impulse_s": (1800.0, 2200.0), "launch_error": ((0.0, 0.0), (2e-5, 2e-4))},
+    ],
     "mech_envs/ThreeBodyStationKeeping-v0": [{"max_thrust": (0.02, 0.04)}, {"masses": EARTH_MOON}],
     "mech_envs/ThreeBodyTransfer-v0": [{"masses": EARTH_MOON}, {"max_thrust": (0.08, 0.12)}],
 }
