@@ -14,6 +14,7 @@ from mech_envs import rotations
 from mech_envs.envs.dzhanibekov_flip import DzhanibekovFlipEnv
 from mech_envs.envs.heavy_top import HeavyTopEnv
 from mech_envs.envs.intermediate_axis import IntermediateAxisEnv
+from mech_envs.envs.kepler_rendezvous import KeplerRendezvousEnv
 from mech_envs.envs.kepler_transfer import KeplerTransferEnv
 from mech_envs.envs.nutation_damping import NutationDampingEnv
 from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
@@ -454,6 +455,134 @@ class JacobiTransfer(Controller):
         return np.where(avoid[..., None], sideways, thrust)
 
 
+class RendezvousTracking(Controller):
+    """KeplerRendezvous' reference: the stored 40-segment optimum (:mod:`mech_envs.rendezvous_solution`)
+    tracked in closed loop by a shrinking-horizon linear correction.
+
+    It linearises the env's own step (its RK4 of the rocket's equations, at the episode's thrust
+    bound and exhaust speed) about each segment of the stored optimum for that bound
+    (:func:`nominal_plan`) by central differences: ``δx_{j+1} = A_j δx_j + B_j δu_j``.  At segment k, the observed deviation
+    ``δx_k = x - x̄_k`` and the thrust that the cap ``|u| <= 1`` will refuse on the rest of the
+    nominal plan (at a lower thrust bound the plan asks for more than the engine has) predict the
+    arrival's position and velocity miss; the correction of the remaining segments' thrusts that
+    cancels it with the least ``Σ |W_j δu_j|²`` (a pseudo-inverse; W makes more thrust on a segment
+    already at full thrust ``along_weight`` times dearer than turning it) gives this segment's
+    share, added to the nominal action and capped.  Recomputed at every segment from the state, it is feedback:
+    it corrects launch errors, its own linearisation's and the cap's, and the challenges' noise.
+    Episodes of another ``segments`` than the stored 40 are refused."""
+
+    def __init__(self, env, along_weight: float = 5.0, rcond: float = 1e-4, step: float = 1e-6):
+        super().__init__(env)
+        from mech_envs import rendezvous_solution as solution
+
+        self.along_weight, self.rcond, self.step = along_weight, rcond, step
+        self._key = None
+        if self.env.segments != solution.SEGMENTS:
+            raise ValueError(
+                f"RendezvousTracking tracks the stored {solution.SEGMENTS}-segment solution; "
+                f"the env has segments={self.env.segments}"
+            )
+        self.plan()
+
+    def plan(self) -> None:
+        """Linearise about the stored plan for the env's current physics (a randomised episode's
+        thrust bound and exhaust speed: :meth:`__call__` plans again when they change)."""
+        e = self.env
+        self._key = (e.max_thrust, e.exhaust_speed, e.dt, e.substeps)
+        along_weight, rcond, step = self.along_weight, self.rcond, self.step
+        states, nominal = nominal_plan(e)
+        self.nominal = nominal
+        n = len(nominal)
+        # every segment's 20 perturbed steps in one batch (n, 20, ...): ±step along each state
+        # component at the nominal action, then ±step along each action component
+        eye7, eye3 = step * np.eye(7), step * np.eye(3)
+        x = np.concatenate(
+            [
+                states[:-1, None] + eye7,
+                states[:-1, None] - eye7,
+                np.repeat(states[:-1, None], 6, 1),
+            ],
+            axis=1,
+        )
+        u = np.concatenate(
+            [
+                np.repeat(nominal[:, None], 14, 1),
+                nominal[:, None] + eye3,
+                nominal[:, None] - eye3,
+            ],
+            axis=1,
+        )
+        moved = e.system.integrate(x, _force(e, u), e.dt, e.substeps)
+        a = ((moved[:, :7] - moved[:, 7:14]) / (2 * step)).transpose(0, 2, 1)  # (n, 7, 7)
+        b = ((moved[:, 14:17] - moved[:, 17:20]) / (2 * step)).transpose(0, 2, 1)  # (n, 7, 3)
+        # to_end[j] = A_{n-1} ... A_j (the deviation at j carried to the arrival)
+        to_end = np.empty((n + 1, 7, 7))
+        to_end[n] = np.eye(7)
+        for j in range(n - 1, -1, -1):
+            to_end[j] = to_end[j + 1] @ a[j]
+        self.states = states
+        self.to_end = to_end[:, :6]  # the arrival's position and velocity rows
+        effect = np.stack([to_end[j + 1][:6] @ b[j] for j in range(n)])  # (n, 6, 3)
+        size = np.linalg.norm(self.nominal, axis=1, keepdims=True)
+        capped = self.nominal / np.maximum(size, 1.0)
+        # the miss the cap alone will cause from segment j on: Σ_{i>=j} effect_i (cap(ū_i) - ū_i)
+        refused = np.einsum("nij,nj->ni", effect, capped - self.nominal)
+        self.refused = np.cumsum(refused[::-1], axis=0)[::-1]
+        self.nominal = capped
+        # where the plan is at full thrust the cap refuses more thrust: a correction there is
+        # weighted toward turning the thrust, ``along`` times dearer along it (a weighted least
+        # norm: δu = W⁻¹ Gᵀ (G W⁻¹ Gᵀ)⁺ miss, W⁻¹ᐟ² = turn)
+        full = size[:, :, None] >= 1.0 - 1e-6
+        along = capped[:, :, None] * capped[:, None, :]
+        turn = np.eye(3) - np.where(full, (1.0 - 1.0 / along_weight) * along, 0.0)
+        effect = effect @ turn
+        self.gains = [
+            turn[k] @ np.linalg.pinv(effect[k:].transpose(1, 0, 2).reshape(6, -1), rcond=rcond)[:3]
+            for k in range(n)
+        ]
+
+    def __call__(self, obs):
+        e = self.env
+        if self._key != (e.max_thrust, e.exhaust_speed, e.dt, e.substeps):
+            self.plan()
+        obs = np.asarray(obs, dtype=np.float64)
+        rows = obs.reshape(-1, obs.shape[-1])
+        n = len(self.nominal)
+        out = np.zeros((len(rows), 3))
+        for i, o in enumerate(rows):
+            k = int(np.clip(np.rint(o[7] * n), 0, n - 1))
+            miss = self.to_end[k] @ (o[:7] - self.states[k]) + self.refused[k]
+            u = self.nominal[k] - self.gains[k] @ miss
+            out[i] = u / max(float(np.linalg.norm(u)), 1.0)
+        return out.reshape(obs.shape[:-1] + (3,))
+
+
+def nominal_plan(env) -> tuple[np.ndarray, np.ndarray]:
+    """The stored 40-segment optimum for this env's thrust bound (per unit of initial mass),
+    interpolated linearly in the bound between the stored family's members
+    (``rendezvous_solution.FAMILY``, 0.45-0.55 N on 1000 kg; the nearest outside them): states
+    (41, 7) and actions (40, 3) in units of this env's bound (their norm may exceed 1 outside)."""
+    from mech_envs import rendezvous_solution as solution
+    from mech_envs.systems.low_thrust import thrust_unit
+
+    bounds = np.array(sorted(solution.FAMILY))
+    equivalent = env.max_thrust / thrust_unit(1.0, 1000.0)  # N on 1000 kg
+    k = int(np.clip(np.searchsorted(bounds, equivalent) - 1, 0, len(bounds) - 2))
+    w = float(np.clip((equivalent - bounds[k]) / (bounds[k + 1] - bounds[k]), 0.0, 1.0))
+    plans = []
+    for bound in bounds[k : k + 2]:
+        _, controls, states = solution.FAMILY[float(bound)]
+        plans.append((np.array(states), np.array(controls) * thrust_unit(bound, 1000.0)))
+    states = (1 - w) * plans[0][0] + w * plans[1][0]
+    force = (1 - w) * plans[0][1] + w * plans[1][1]
+    return states, force / max(env.max_thrust, 1e-300)
+
+
+def _force(env, u):
+    """The thrust force of action(s) ``u`` (uncapped: the linearisation's perturbations)."""
+    return env.max_thrust * np.asarray(u)
+
+
 _CONTROLLERS = {
     IntermediateAxisEnv: IntermediateAxisPD,
     DzhanibekovFlipEnv: FlipCatch,
@@ -463,6 +592,7 @@ _CONTROLLERS = {
     SphericalPendulumSwingUpEnv: SphericalPendulumSwingUp,  # (a SphericalPendulumEnv: first)
     SphericalPendulumEnv: SphericalPendulumSwingUp,
     KeplerTransferEnv: KeplerElementFeedback,
+    KeplerRendezvousEnv: RendezvousTracking,
     ThreeBodyStationKeepingEnv: StationKeepingLQR,
     ThreeBodyTransferEnv: JacobiTransfer,
 }
