@@ -84,6 +84,8 @@ def solve(
     the largest mismatch of the multiple-shooting continuity and the terminal constraints."""
     import casadi
 
+    if hasattr(casadi.GlobalOptions, "setNumpyMode"):  # rocket_rates' np.sqrt on symbols, as before
+        casadi.GlobalOptions.setNumpyMode(-1)
     thrust, c = thrust_unit(thrust_n, initial_mass_kg), exhaust_speed_unit(specific_impulse_s)
     h = time_of_flight / segments / substeps
     x, u = casadi.SX.sym("x", 7), casadi.SX.sym("u", 3)

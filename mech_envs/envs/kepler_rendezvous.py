@@ -147,7 +147,7 @@ class KeplerRendezvousEnv(ThrustTask):
         r' = v,   v' = -μ r / |r|³ + T / m,   m' = -|T| / (Isp g0),
 
     in units where μ_sun = 1: length AU (Zavoli & Federici's 1.496·10⁸ km), time
-    ``sqrt(AU³/μ)`` = 58.1337 days (one year / 2π; ``time_of_flight`` = 5.99979199 is 348.79 days),
+    ``sqrt(AU³/μ)`` = 58.1337 days (one year / 2π; the time of flight 5.99979199 is 348.79 days),
     velocity 29.7845 km/s, acceleration 5.92991·10⁻³ m/s², mass the initial mass (m = 1 at the
     start).  The thrust bound in these units is ``T_max / (m0 · μ/AU²)`` = 0.5 N / (1000 kg ·
     5.92991·10⁻³ m/s²) = 0.0843182 and the exhaust speed ``Isp g0 / (AU/TU)`` = 2000 s ·
@@ -159,12 +159,19 @@ class KeplerRendezvousEnv(ThrustTask):
     Yardsticks, in final mass: Zavoli & Federici's indirect-method optimum arrives with
     **599.97 kg**, their PPO agent (an impulsive Sims-Flanagan model, the constraint met to 10⁻³)
     with **600.23 kg**.  This project's optimum of the very same equations, by direct multiple
-    shooting with IPOPT (:mod:`mech_envs.rendezvous_reference`, checked by SciPy's DOP853), is
-    **603.45 kg** on the env's 40 segments and **603.91 kg** on 400 — 0.6 % *above* the published
-    optimum, which is therefore not optimal for these equations (its thrust profile, flown here,
-    arrives with ≈ 600.5 kg; see ``benchmarks/rendezvous_reference.py``).  The classical reference
-    (:class:`~mech_envs.controllers.RendezvousTracking`) tracks the 40-segment solution in closed
-    loop: REFERENCE_LINE
+    shooting with IPOPT (:mod:`mech_envs.rendezvous_reference`; each solution flown again by
+    SciPy's DOP853), is **603.45 kg** on the env's 40 segments and **603.91 kg** on 400: 0.58 %
+    and 0.66 % *above* the published optimum, so that 599.97 kg is not the optimum of these
+    equations and constants (their trajectory, whose thrust differentiated from their data file
+    and flown bang-bang here reaches Mars to 3·10⁻³ with ≈ 600.5 kg, is feasible; the solver
+    started from it converges to the same 603.45 kg as from a plain interpolation).  The classical
+    reference (:class:`~mech_envs.controllers.RendezvousTracking`) tracks the stored 40-segment
+    optimum in closed loop: on seeds 0-49 it arrives within tolerance every time with
+    **603.21-603.45 kg** (603.45 kg from the exact start); on the Randomized rung (thrust bound
+    ±5 %, the optimum for each episode's bound interpolated in a stored family) 50/50 with
+    599.3-607.0 kg; on the Noisy rung 0/50 — the easy challenge's observation noise (σ = 0.005 AU
+    and 0.005 · 29.8 km/s a step, 0.0025 of the observation bound) exceeds the tolerance, and the
+    tracker does not filter.
 
     ## Action Space
     ``Box(-1, 1, (3,), float32)``: the thrust force ``T = T_max · â · min(|action|, 1)`` — the
@@ -182,7 +189,7 @@ class KeplerRendezvousEnv(ThrustTask):
     | 0-2 | position x, y, z | AU |
     | 3-5 | velocity vx, vy, vz | AU / time unit (29.7845 km/s) |
     | 6 | mass / initial mass | 1 |
-    | 7 | time / time_of_flight | 1 |
+    | 7 | time / (segments · dt): the segments flown / segments | 1 |
 
     ## Rewards
     Zavoli & Federici's: the propellant fraction spent each step, and at the end the terminal
@@ -276,10 +283,14 @@ class KeplerRendezvousEnv(ThrustTask):
             "reward per unit of constraint violation beyond the tolerance",
             validation.at_least_zero,
         ),
-        *timing(
+        Argument(
+            "dt",
             TIME_OF_FLIGHT / 40,
-            "segment length, time units of 58.1337 d (40 of them: 5.99979199 = 348.79 d)",
+            "segment length, time units of 58.1337 d (8.72 d; 40 of them are 348.79 d)",
+            validation.greater_than_zero,
+            "5.99979199 / 40",
         ),
+        timing(1.0)[1],  # substeps
     )
     challenge_ranges = challenges.presets(max_thrust_n=challenges.around(0.5, 0.02, 0.05, 0.1))
     test_widths = {"max_thrust_n": 0.15}
