@@ -58,6 +58,7 @@ PHYSICS_TESTS = (
     "test_spherical_pendulum_swing_up.py",
     "test_dzhanibekov_flip.py",
     "test_gravitation.py",
+    "test_kepler_rendezvous.py",
     "test_user_systems.py",
     "test_task.py",
     "test_golden.py",
@@ -133,6 +134,13 @@ FIGURES_OF = {
     ),
     "mech_envs/KeplerTransfer-v0": Figure(
         "a", "semi-major axis a (AU)", limits=(("target", "target_a", 1.0),)
+    ),
+    "mech_envs/KeplerRendezvous-v0": Figure(
+        "position_error",
+        "distance to Mars at arrival |r - r*| / |r*|",
+        limits=(("success below", "tolerance", 1.0),),
+        uncontrolled=True,  # the coast: the Earth's orbit, far from Mars at arrival
+        log=True,
     ),
     "mech_envs/ThreeBodyStationKeeping-v0": Figure(
         "distance_from_l1",

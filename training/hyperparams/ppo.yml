@@ -100,6 +100,25 @@ mech_envs/KeplerTransfer-v0:
   ent_coef: 0.0
   policy_kwargs: "dict(log_std_init=-1.0)"
 
+# KeplerRendezvous: Zavoli & Federici's PPO settings where they carry over (γ 0.9999 and GAE λ 0.99
+# over the 40-segment episode, a linearly decaying learning rate from 2.5e-4, 30 epochs), in the fast
+# shape (256 envs x one 40-step episode a rollout, 4 minibatches).  Not yet run: they trained 48M
+# steps for 600.23 kg.
+mech_envs/KeplerRendezvous-v0:
+  n_envs: 256
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 40
+  batch_size: 2560
+  gae_lambda: 0.99
+  gamma: 0.9999
+  n_epochs: 30
+  learning_rate: lin_2.5e-4
+  clip_range: 0.3
+  ent_coef: 0.0
+  policy_kwargs: "dict(log_std_init=-1.0)"
+
 mech_envs/ThreeBodyStationKeeping-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
