@@ -26,6 +26,8 @@ from mech_envs.rendezvous_reference import (
     TARGET,
     TIME_OF_FLIGHT,
 )
+from mech_envs.rendezvous_solution import FLOWN_FINAL_MASS_KG
+from mech_envs.systems import low_thrust_fast as kernels
 from mech_envs.systems.gravitation_formulas import conic_elements, too_coarse
 from mech_envs.systems.low_thrust import (
     ACCELERATION_UNIT_M_S2,
@@ -362,6 +364,11 @@ class KeplerRendezvousEnv(ThrustTask):
 
     @staticmethod
     @formula
+    def advance(x, u, p):
+        kernels.rocket_columns(x, u, p[P.mu], p[P.exhaust_speed], p[P.dt, 0], int(p[P.substeps, 0]))
+
+    @staticmethod
+    @formula
     def rates(x, u, p, dx):
         (
             dx[X.x],
@@ -508,6 +515,7 @@ class KeplerRendezvousEnv(ThrustTask):
     def caption_numbers(self, state, memory):
         e_r, e_v = (float(e) for e in self.errors(np.asarray(state)))
         return [
-            f"mass {float(state[6]) * self.initial_mass_kg:7.2f} kg  (optimum {PUBLISHED_OPTIMUM_KG} kg)",
+            f"mass {float(state[6]) * self.initial_mass_kg:7.2f} kg  (published optimum "
+            f"{PUBLISHED_OPTIMUM_KG}, 40-segment {FLOWN_FINAL_MASS_KG:.2f})",
             f"to Mars: |Δr|/|r*| {e_r:.2e}  |Δv|/|v*| {e_v:.2e}  (tolerance {self.tolerance:g})",
         ]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mech_envs import fast as fast_path
 from mech_envs import validation
 from mech_envs.formula import formula
 from mech_envs.systems.base import System
@@ -88,6 +89,18 @@ class RocketTwoBody(System):
         return np.stack(
             np.broadcast_arrays(*rocket_rates(*s, *u, self.mu, self.exhaust_speed)), axis=-1
         )
+
+    def fast_integrator(self):
+        """The compiled kernel of :mod:`mech_envs.systems.low_thrust_fast` (None without numba)."""
+        return self._integrate_fast if fast_path.numba is not None else None
+
+    def _integrate_fast(self, state, control, dt, substeps):
+        from mech_envs.systems import low_thrust_fast
+
+        rows, controls, lead = fast_path.as_rows(state, control, 3)
+        return low_thrust_fast.integrate_rocket(
+            rows, controls, self.mu, self.exhaust_speed, float(dt), int(substeps)
+        ).reshape(lead + (7,))
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Specific orbital energy ``|v|²/2 - μ/|r|`` (per unit mass)."""
