@@ -14,9 +14,21 @@ segments with the terminal constraint met to 10⁻³, reached ``PUBLISHED_RL_KG`
 the env integrates (:func:`~mech_envs.systems.low_thrust.rocket_rates`).  The mass flow ``|T|/c``
 is not smooth at zero thrust, so the throttle ``s_k = |u_k|`` is a variable of its own with
 ``|u_k|² <= s_k² , 0 <= s_k <= 1`` (tight at an optimum: thrust below the throttle wastes mass).
-On 40 segments (the env's) the optimum is 599.81 kg; the finer the segments, the closer to the
-continuous optimum (``benchmarks/rendezvous_reference.py`` prints both; the 40-segment solution is
-stored in :mod:`mech_envs.rendezvous_solution`, which the env's controller tracks).
+
+What it finds (``benchmarks/rendezvous_reference.py``, which prints it and stores the 40-segment
+solutions in :mod:`mech_envs.rendezvous_solution` for the env's controller): 603.456 kg on the env's
+40 segments (2-5 s), 603.917 kg on 400 segments of one RK4 step (15-20 s; the continuous optimum to
+~0.01 kg), each flown again by SciPy's DOP853 to Mars's state within 6·10⁻⁷ (603.453 and
+603.913 kg with the mass flow of ``|u_k|``).  That is 0.58 % and 0.66 % *more* than the published
+optimum, not the 0.5 % band around it that was asked for: with these equations and constants (the
+mass flow of their data's first segment is ``T_max / c`` to 10⁻⁶, tests/test_kepler_rendezvous.py)
+599.97 kg is a feasible final mass but not the optimum.  The thrust of their trajectory,
+differentiated from ``Earth_Mars.dat`` and flown here bang-bang by DOP853 (a check made once, on
+their file, not shipped), reaches Mars to 3·10⁻³ with ≈ 600.5 kg; its structure is one burn of
+~2.2 time units, a coast and a final burn, where the optimum found here splits the first burn
+with a short coast near 0.7 time units; the solver started from their trajectory converges to the
+same 603.456 kg as from :func:`initial_guess`.  Their PPO's 600.23 kg, above their own optimum,
+fits: it is not the optimum either.
 
 CasADi is needed only to solve again (``pip install mech_envs[reference]``); the stored solution
 is plain numbers.

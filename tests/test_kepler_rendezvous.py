@@ -105,6 +105,23 @@ def test_mass_flow_at_full_throttle_is_linear_and_the_fuel_terms_sum_to_the_fina
         assert fuel == pytest.approx(info["mass_kg"] / 1000.0 - 1.0, abs=1e-12)
 
 
+def test_far_from_the_sun_the_rocket_obeys_tsiolkovsky():
+    """With gravity negligible (μ = 1e-30) and the thrust held along x, the speed gained is
+    ``c ln(m0 / m)`` (Tsiolkovsky) and the mass ``m0 - |T| t / c``, both to 1e-12 (RK4 with
+    1000 steps; with 200 the speed is off by 1.3e-11, RK4's h⁴)."""
+    from mech_envs.systems.low_thrust import RocketTwoBody
+
+    c = exhaust_speed_unit(2000.0)
+    system = RocketTwoBody(mu=1e-30, exhaust_speed=c)
+    thrust = thrust_unit(0.5, 1000.0)
+    state = np.array([1.0, 0.0, 0.0, 0.0, 0.3, 0.0, 1.0])
+    for duration in (0.5, 2.0, 5.0):
+        out = system.integrate_reference(state, np.array([thrust, 0.0, 0.0]), duration, 1000)
+        assert out[6] == pytest.approx(1.0 - thrust * duration / c, rel=1e-12)
+        assert out[3] == pytest.approx(c * np.log(1.0 / out[6]), rel=1e-12)
+        assert out[4] == pytest.approx(0.3, abs=1e-12)
+
+
 def fly(env, actions):
     env.reset(seed=0)
     total = 0.0

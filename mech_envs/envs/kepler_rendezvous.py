@@ -226,7 +226,7 @@ class KeplerRendezvousEnv(ThrustTask):
 
     ## References
     A. Zavoli & L. Federici, "Reinforcement Learning for Robust Trajectory Design of Interplanetary
-    Missions", *J. Guidance, Control, and Dynamics* 44(8) (2021) 1440-1453, doi 10.2514/1.G005794;
+    Missions", *J. Guidance, Control, and Dynamics* 44(8) (2021), doi 10.2514/1.G005794;
     their code and data: github.com/LorenzoFederici/RobustTrajectoryDesignbyRL (missions/
     Earth_Mars.dat, gym-lowthrust).  J. T. Betts, *Practical Methods for Optimal Control Using
     Nonlinear Programming* (direct shooting); Goldstein, *Classical Mechanics* §3.7 (the Kepler
