@@ -175,6 +175,12 @@ class KeplerRendezvousEnv(ThrustTask):
     and 0.005 · 29.8 km/s a step, 0.0025 of the observation bound) exceeds the tolerance, and the
     tracker does not filter.
 
+    The project's agent is far from these yet: PPO with ``training/hyperparams/ppo.yml``'s entry,
+    one seed, 1.02M steps (7.5 min on two shared cores; ``python -m training.train --env
+    mech_envs/KeplerRendezvous-v0 --timesteps 1024000``), arrives on seeds 1000-1049 with
+    **480.3 kg** and relative errors of 1.8·10⁻² in position and 2.1·10⁻² in velocity (0/50 within
+    tolerance); Zavoli & Federici trained theirs for 48M steps.
+
     ## Action Space
     ``Box(-1, 1, (3,), float32)``: the thrust force ``T = T_max · â · min(|action|, 1)`` — the
     direction and the throttle — in the inertial ecliptic (J2000) axes, as Zavoli & Federici's.

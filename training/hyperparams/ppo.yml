@@ -102,8 +102,9 @@ mech_envs/KeplerTransfer-v0:
 
 # KeplerRendezvous: Zavoli & Federici's PPO settings where they carry over (γ 0.9999 and GAE λ 0.99
 # over the 40-segment episode, a linearly decaying learning rate from 2.5e-4, 30 epochs), in the fast
-# shape (256 envs x one 40-step episode a rollout, 4 minibatches).  Not yet run: they trained 48M
-# steps for 600.23 kg.
+# shape (256 envs x one 40-step episode a rollout, 4 minibatches).  One seed of 1.02M steps (450 s):
+# 480.3 kg, relative arrival errors 1.8e-2 / 2.1e-2, 0/50 within 1e-3; they trained 48M steps for
+# 600.23 kg.
 mech_envs/KeplerRendezvous-v0:
   n_envs: 256
   n_timesteps: !!float 1e6
