@@ -13,7 +13,8 @@ speed.  In the units of Zavoli & Federici (2021), which the rendezvous task keep
 
 :func:`thrust_unit` and :func:`exhaust_speed_unit` convert newtons and seconds of specific impulse
 into these units (``G0_M_S2`` = 9.80665 m/s², standard gravity).  The equations are written once,
-in :func:`rocket_rates` (a :func:`~mech_envs.formula.formula`: numpy columns and compiled scalars).
+in :func:`~mech_envs.systems.low_thrust_fast.rocket_rates` (a :func:`~mech_envs.formula.formula`:
+numpy columns and compiled scalars, beside the compiled RK4 kernel that inlines it).
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ import numpy as np
 
 from mech_envs import fast as fast_path
 from mech_envs import validation
-from mech_envs.formula import formula
 from mech_envs.systems.base import System
+from mech_envs.systems.low_thrust_fast import integrate_rocket, rocket_rates
 
 #: Zavoli & Federici's units (their ``main_lowthrust_input.py``): the Sun's μ and their AU
 MU_SUN_KM3_S2 = 132_712_440_018.0
@@ -46,25 +47,6 @@ def exhaust_speed_unit(specific_impulse_s: float) -> float:
     """The exhaust speed ``c = Isp g0`` of a specific impulse in seconds, in velocity units
     (2000 s: 19.6133 km/s = 0.658507)."""
     return float(specific_impulse_s) * G0_M_S2 / (1000.0 * VELOCITY_UNIT_KM_S)
-
-
-@formula
-def rocket_rates(x, y, z, vx, vy, vz, m, tx, ty, tz, mu, exhaust_speed):
-    """``(r', v', m')`` of the state under thrust force ``(tx, ty, tz)``: ``v' = -μ r/|r|³ + T/m``,
-    ``m' = -|T| / c``."""
-    rr = (x * x + y * y) + z * z
-    q = -mu / (rr * np.sqrt(rr))
-    inverse_mass = 1.0 / m
-    rate = -np.sqrt((tx * tx + ty * ty) + tz * tz) / exhaust_speed
-    return (
-        vx,
-        vy,
-        vz,
-        q * x + tx * inverse_mass,
-        q * y + ty * inverse_mass,
-        q * z + tz * inverse_mass,
-        rate,
-    )
 
 
 class RocketTwoBody(System):
@@ -95,10 +77,8 @@ class RocketTwoBody(System):
         return self._integrate_fast if fast_path.numba is not None else None
 
     def _integrate_fast(self, state, control, dt, substeps):
-        from mech_envs.systems import low_thrust_fast
-
         rows, controls, lead = fast_path.as_rows(state, control, 3)
-        return low_thrust_fast.integrate_rocket(
+        return integrate_rocket(
             rows, controls, self.mu, self.exhaust_speed, float(dt), int(substeps)
         ).reshape(lead + (7,))
 

@@ -1,8 +1,9 @@
 """The compiled fast path of :class:`~mech_envs.systems.low_thrust.RocketTwoBody` (numba, cached on disk).
 
-The same equations as ``RocketTwoBody.derivative`` (:func:`~mech_envs.systems.low_thrust.rocket_rates`,
-inlined), RK4 summed as :func:`mech_envs.integrators.rk4_step`; tests/test_fast.py holds the kernel
-to the numpy reference at 1e-12.  Layout as :mod:`mech_envs.systems.gravitation_fast`: the batch as
+The rocket's equations, written once in :func:`rocket_rates` (``RocketTwoBody.derivative`` and the
+task's rates formula call it on numpy columns; the kernel inlines it), RK4 summed as
+:func:`mech_envs.integrators.rk4_step`; tests/test_fast.py holds the kernel to the numpy reference
+at 1e-12.  Layout as :mod:`mech_envs.systems.gravitation_fast`: the batch as
 components x rows, a whole RK4 step of a row's seven components in registers, the innermost loop
 over rows and free of branches, so LLVM vectorises it across rows.  KeplerRendezvous' compiled
 driver calls :func:`rocket_columns` on its columns (its ``advance`` formula).
@@ -13,7 +14,27 @@ from __future__ import annotations
 import numpy as np
 
 from mech_envs.fast import inline, njit
-from mech_envs.systems.low_thrust import rocket_rates
+from mech_envs.formula import formula
+
+
+@formula
+def rocket_rates(x, y, z, vx, vy, vz, m, tx, ty, tz, mu, exhaust_speed):
+    """``(r', v', m')`` of the state under thrust force ``(tx, ty, tz)``: ``v' = -μ r/|r|³ + T/m``,
+    ``m' = -|T| / c``."""
+    rr = (x * x + y * y) + z * z
+    q = -mu / (rr * np.sqrt(rr))
+    inverse_mass = 1.0 / m
+    rate = -np.sqrt((tx * tx + ty * ty) + tz * tz) / exhaust_speed
+    return (
+        vx,
+        vy,
+        vz,
+        q * x + tx * inverse_mass,
+        q * y + ty * inverse_mass,
+        q * z + tz * inverse_mass,
+        rate,
+    )
+
 
 _rates = inline(rocket_rates)  # the kernel's handle
 
