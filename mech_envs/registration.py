@@ -25,6 +25,7 @@ _ENVS: dict[str, tuple] = {
         400,
     ),
     "mech_envs/KeplerTransfer-v0": ("mech_envs.envs.kepler_transfer:KeplerTransferEnv", 500),
+    "mech_envs/KeplerRendezvous-v0": ("mech_envs.envs.kepler_rendezvous:KeplerRendezvousEnv", 40),
     "mech_envs/ThreeBodyStationKeeping-v0": (
         "mech_envs.envs.three_body_station_keeping:ThreeBodyStationKeepingEnv",
         400,
@@ -35,7 +36,7 @@ _ENVS: dict[str, tuple] = {
     ),
 }
 
-#: the eight tasks, each an id of its own physics at its default arguments
+#: the tasks, each an id of its own physics at its default arguments
 ENV_IDS: tuple[str, ...] = tuple(_ENVS)
 
 #: each task's actuator bound: the argument its top rung cuts (benchmarks/ladder_knee.py)
@@ -49,6 +50,7 @@ ACTUATORS: dict[str, str] = {
     "SphericalPendulum": "max_torque",
     "SphericalPendulumSwingUp": "torque_ratio",
     "KeplerTransfer": "max_thrust",
+    "KeplerRendezvous": "max_thrust_n",
     "ThreeBodyStationKeeping": "max_thrust",
     "ThreeBodyTransfer": "max_thrust",
 }
