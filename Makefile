@@ -4,7 +4,7 @@ STAMP   := .venv/.installed
 export SDL_VIDEODRIVER ?= dummy
 export MPLBACKEND ?= Agg
 
-.PHONY: venv test test-slow lint demo bench docs clean
+.PHONY: venv test test-slow test-libraries lint demo bench docs clean
 
 venv: $(STAMP)
 
@@ -22,6 +22,31 @@ test: $(STAMP)
 
 test-slow: $(STAMP)  # pytest exits 5 when nothing is marked slow: that is not a failure
 	$(PY) -m pytest -m slow -q; status=$$?; if [ $$status -eq 5 ]; then echo "no checks are marked slow"; else exit $$status; fi
+
+# Other RL libraries' front doors (docs/libraries.md), slow ones included: TorchRL, skrl, Tianshou
+# and sbx (JAX) in .venv; Ray RLlib, which pins gymnasium==1.2.2, in .venv-rllib.  The imports first:
+# a library that failed to install must fail here, not skip its tests.
+LIBS_STAMP  := .venv/.libraries-installed
+RLLIB_PY    := .venv-rllib/bin/python
+RLLIB_STAMP := .venv-rllib/.installed
+$(LIBS_STAMP): $(STAMP) pyproject.toml
+	echo "torch==2.13.0" > .venv/constraints.txt
+	$(PY) -m pip install --quiet -c .venv/constraints.txt -e ".[libraries]"
+	touch $(LIBS_STAMP)
+
+$(RLLIB_STAMP): pyproject.toml
+	python3 -m venv .venv-rllib
+	$(RLLIB_PY) -m pip install --quiet --upgrade pip
+	$(RLLIB_PY) -m pip install --quiet torch==2.13.0
+	echo "torch==2.13.0" > .venv-rllib/constraints.txt
+	$(RLLIB_PY) -m pip install --quiet -c .venv-rllib/constraints.txt -e ".[rllib,fast]" "pytest>=7"
+	touch $(RLLIB_STAMP)
+
+test-libraries: $(LIBS_STAMP) $(RLLIB_STAMP)
+	$(PY) -c "import torchrl, skrl, tianshou, sbx, jax"
+	$(PY) -m pytest -q tests/test_lib_torchrl.py tests/test_lib_skrl.py tests/test_lib_tianshou.py tests/test_lib_sbx.py
+	$(RLLIB_PY) -c "import ray.rllib"
+	$(RLLIB_PY) -m pytest -q tests/test_lib_rllib.py
 
 lint: $(STAMP)  # ruff: the rules and line length in pyproject.toml
 	$(PY) -m ruff check .
@@ -47,5 +72,5 @@ docs: $(DOCS_STAMP)
 	@echo "docs/_build/html/index.html"
 
 clean:  # also numba's kernel caches (they do not notice a change of mech_envs/fast.py's options)
-	rm -rf .venv runs .pytest_cache docs/_build docs/_figures
+	rm -rf .venv .venv-rllib runs .pytest_cache docs/_build docs/_figures
 	find mech_envs -name '*.nb[ic]' -delete
