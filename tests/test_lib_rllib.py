@@ -1,0 +1,55 @@
+"""Ray RLlib's PPO on a rigid-body and a gravitation id, through RLlib's own env runners: the
+``"mech_envs:<id>"`` form with a remote env runner (a Ray worker process that never imported
+mech_envs), and a creator registered with ``register_env`` sampling in the driver.  The code is
+examples/rllib_ppo.py's (``--address`` for a cluster); the snippets of docs/libraries.md.
+
+RLlib pins ``gymnasium==1.2.2``: ``.ci/run`` runs this file in a venv of its own (``.venv-rllib``,
+``pip install -e .[rllib]``) so that the main venv keeps its newer Gymnasium."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytest.importorskip("ray.rllib", exc_type=ImportError)
+import ray  # noqa: E402
+
+from examples import rllib_ppo  # noqa: E402
+
+IDS = ["mech_envs/IntermediateAxis-v0", "mech_envs/KeplerTransfer-v0"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def train_once(config) -> dict:
+    algo = config.build_algo()
+    try:
+        return algo.train()
+    finally:
+        algo.stop()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", IDS)
+def test_ppo_with_the_module_prefix_on_a_remote_env_runner(env_id):
+    result = train_once(rllib_ppo.config(env_id, env_runners=1))
+    assert result["num_env_steps_sampled_lifetime"] >= 256  # one batch, from the remote runner
+    assert math.isfinite(result["learners"]["default_policy"]["total_loss"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", IDS)
+def test_ppo_with_a_registered_creator_in_the_driver(env_id):
+    config = rllib_ppo.config(env_id, env_runners=0, use_creator=True, max_episode_steps=50)
+    result = train_once(config)
+    assert result["num_env_steps_sampled_lifetime"] >= 256
+    assert math.isfinite(result["learners"]["default_policy"]["total_loss"])
+    # episodes of 50 steps (the creator's env_config reaches gym.make) ended in the batch
+    assert result["env_runners"]["episode_len_max"] <= 50
+    assert math.isfinite(result["env_runners"]["episode_return_mean"])
