@@ -51,6 +51,7 @@ def ppo(env: gym.Env) -> PPO:
         actor=actor,
         dist_fn=lambda loc_scale: Independent(Normal(*loc_scale), 1),
         action_space=env.action_space,
+        action_scaling=False,  # the action space is already [-1, 1]
         action_bound_method="clip",
     )
     return PPO(policy=policy, critic=critic, optim=AdamOptimizerFactory(lr=3e-4))

@@ -80,6 +80,14 @@ def test_gym_wrapper_over_the_native_vector_env(env_id, mode):
     env.close()
 
 
+def test_torchrl_refuses_next_step_autoreset():
+    """The reason to choose a mode: NextStep (the native vector env's default) is refused."""
+    envs = gym.make_vec(IDS[0], num_envs=2)
+    with pytest.raises(RuntimeError, match="SAME_STEP or DISABLED"):
+        GymWrapper(envs)
+    envs.close()
+
+
 RUNG = "mech_envs/KeplerTransfer-Randomized-v0"  # info["parameters"]: a dict of the drawn values
 
 
