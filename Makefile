@@ -39,7 +39,7 @@ $(RLLIB_STAMP): pyproject.toml
 	$(RLLIB_PY) -m pip install --quiet --upgrade pip
 	$(RLLIB_PY) -m pip install --quiet torch==2.13.0
 	echo "torch==2.13.0" > .venv-rllib/constraints.txt
-	$(RLLIB_PY) -m pip install --quiet -c .venv-rllib/constraints.txt -e ".[rllib,fast]" "pytest>=7"
+	$(RLLIB_PY) -m pip install --quiet -c .venv-rllib/constraints.txt -e ".[rllib,fast]" "pytest>=8.2"
 	touch $(RLLIB_STAMP)
 
 test-libraries: $(LIBS_STAMP) $(RLLIB_STAMP)

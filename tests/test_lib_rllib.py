@@ -9,6 +9,10 @@ RLlib pins ``gymnasium==1.2.2``: ``.ci/run`` runs this file in a venv of its own
 from __future__ import annotations
 
 import math
+import pathlib
+import re
+import subprocess
+import sys
 
 import pytest
 
@@ -20,7 +24,20 @@ from examples import rllib_ppo  # noqa: E402
 IDS = ["mech_envs/IntermediateAxis-v0", "mech_envs/KeplerTransfer-v0"]
 
 
-@pytest.fixture(scope="module", autouse=True)
+ROOT = pathlib.Path(__file__).parents[1]
+
+
+@pytest.mark.slow  # first in the file: its own local Ray, before the other tests' one starts
+def test_the_example_script_trains_on_its_own_local_ray():
+    command = [sys.executable, "examples/rllib_ppo.py", "--env", "mech_envs/KeplerTransfer-v0"]
+    command += ["--iterations", "1", "--env-runners", "0", "--num-cpus", "1"]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    steps, loss = re.search(r"steps\s+(\d+)\s+return\s+\S+\s+loss\s+(\S+)", done.stdout).groups()
+    assert int(steps) >= 256 and math.isfinite(float(loss))
+
+
+@pytest.fixture(scope="module")
 def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
@@ -35,17 +52,17 @@ def train_once(config) -> dict:
         algo.stop()
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("env_id", IDS)
-def test_ppo_with_the_module_prefix_on_a_remote_env_runner(env_id):
+@pytest.mark.slow  # the rigid body on a remote runner, the gravitation id through a creator (and
+@pytest.mark.parametrize("env_id", IDS[:1])  # the script): each ~10 s of a Ray already running
+def test_ppo_with_the_module_prefix_on_a_remote_env_runner(env_id, local_ray):
     result = train_once(rllib_ppo.config(env_id, env_runners=1))
     assert result["num_env_steps_sampled_lifetime"] >= 256  # one batch, from the remote runner
     assert math.isfinite(result["learners"]["default_policy"]["total_loss"])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", IDS)
-def test_ppo_with_a_registered_creator_in_the_driver(env_id):
+@pytest.mark.parametrize("env_id", IDS[1:])
+def test_ppo_with_a_registered_creator_in_the_driver(env_id, local_ray):
     config = rllib_ppo.config(env_id, env_runners=0, use_creator=True, max_episode_steps=50)
     result = train_once(config)
     assert result["num_env_steps_sampled_lifetime"] >= 256
