@@ -18,20 +18,34 @@ import argparse
 
 
 def creator(env_id: str):
-    """An env creator for ``register_env``: ``env_config`` is the id's keyword arguments."""
+    """An env creator for ``register_env``: ``env_config`` is the id's keyword arguments.  In
+    ``gym_env_vectorize_mode="vector_entry_point"`` RLlib asks the creator for the vector env,
+    adding ``num_envs`` to ``env_config``: it gets mech_envs' native one."""
 
     def make(env_config):
         import gymnasium as gym
 
         import mech_envs  # noqa: F401  (registers the ids in the env runner's process)
 
-        return gym.make(env_id, **env_config)
+        kwargs = dict(env_config)  # RLlib's EnvContext, a dict
+        if "num_envs" in kwargs:
+            return gym.make_vec(env_id, vectorization_mode="vector_entry_point", **kwargs)
+        return gym.make(env_id, **kwargs)
 
     return make
 
 
-def config(env_id: str, env_runners: int = 1, use_creator: bool = False, **env_kwargs):
-    """RLlib's PPO for ``env_id`` (small networks and batches: change them for a real run)."""
+def config(
+    env_id: str,
+    env_runners: int = 1,
+    use_creator: bool = False,
+    vectorize_mode: str = "vector_entry_point",
+    **env_kwargs,
+):
+    """RLlib's PPO for ``env_id`` (small networks and batches: change them for a real run).
+    ``vectorize_mode="vector_entry_point"`` steps each runner's envs as mech_envs' native vector
+    env (one batched call, NextStep autoreset as RLlib expects); ``"sync"`` is RLlib's default,
+    Gymnasium's SyncVectorEnv over ``gym.make``: the same episodes."""
     from ray.rllib.algorithms.ppo import PPOConfig
 
     if use_creator:
@@ -45,7 +59,11 @@ def config(env_id: str, env_runners: int = 1, use_creator: bool = False, **env_k
     return (
         PPOConfig()
         .environment(env, env_config=env_kwargs)
-        .env_runners(num_env_runners=env_runners, num_envs_per_env_runner=2)
+        .env_runners(
+            num_env_runners=env_runners,
+            num_envs_per_env_runner=2,
+            gym_env_vectorize_mode=vectorize_mode,
+        )
         .training(train_batch_size_per_learner=256, minibatch_size=64, num_epochs=1)
         .rl_module(model_config={"fcnet_hiddens": [32, 32]})
         .debugging(seed=0)

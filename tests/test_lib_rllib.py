@@ -70,3 +70,19 @@ def test_ppo_with_a_registered_creator_in_the_driver(env_id, local_ray):
     # episodes of 50 steps (the creator's env_config reaches gym.make) ended in the batch
     assert result["env_runners"]["episode_len_max"] <= 50
     assert math.isfinite(result["env_runners"]["episode_return_mean"])
+
+
+@pytest.mark.slow
+def test_the_native_vector_env_in_rllib_trains_as_gymnasiums_sync_vector_env(local_ray):
+    """``gym_env_vectorize_mode="vector_entry_point"`` (RLlib's runner makes mech_envs' batched
+    env) samples the very episodes of RLlib's default SyncVectorEnv: the same loss."""
+    env_id = "mech_envs/KeplerTransfer-Randomized-v0"  # randomised physics: info["parameters"]
+    native, sync = (
+        train_once(rllib_ppo.config(env_id, env_runners=0, vectorize_mode=mode))
+        for mode in ("vector_entry_point", "sync")
+    )
+    assert native["num_env_steps_sampled_lifetime"] == sync["num_env_steps_sampled_lifetime"]
+    loss = native["learners"]["default_policy"]["total_loss"]
+    assert math.isfinite(loss) and loss == pytest.approx(
+        sync["learners"]["default_policy"]["total_loss"], rel=1e-6
+    )
