@@ -495,7 +495,7 @@ class JacobiTransfer(Controller):
 
 
 class RendezvousTracking(Controller):
-    """KeplerRendezvous' reference: the stored 40-segment optimum (:mod:`mech_envs.rendezvous_solution`)
+    """KeplerRendezvous' reference: the stored 40-segment optimum (:mod:`mech_envs.systems.rendezvous_solution`)
     tracked in closed loop by a shrinking-horizon linear correction.
 
     It linearises the env's own step (its RK4 of the rocket's equations, at the episode's thrust
@@ -512,7 +512,7 @@ class RendezvousTracking(Controller):
 
     def __init__(self, env, along_weight: float = 5.0, rcond: float = 1e-4, step: float = 1e-6):
         super().__init__(env)
-        from mech_envs import rendezvous_solution as solution
+        from mech_envs.systems import rendezvous_solution as solution
 
         self.along_weight, self.rcond, self.step = along_weight, rcond, step
         self._key = None
@@ -601,7 +601,7 @@ def nominal_plan(env) -> tuple[np.ndarray, np.ndarray]:
     interpolated linearly in the bound between the stored family's members
     (``rendezvous_solution.FAMILY``, 0.45-0.55 N on 1000 kg; the nearest outside them): states
     (41, 7) and actions (40, 3) in units of this env's bound (their norm may exceed 1 outside)."""
-    from mech_envs import rendezvous_solution as solution
+    from mech_envs.systems import rendezvous_solution as solution
     from mech_envs.systems.low_thrust import thrust_unit
 
     bounds = np.array(sorted(solution.FAMILY))

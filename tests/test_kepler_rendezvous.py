@@ -9,10 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import mech_envs  # noqa: F401  (registers the ids)
-from mech_envs import rendezvous_reference as reference
-from mech_envs import rendezvous_solution as solution
 from mech_envs.controllers import classical_controller
 from mech_envs.envs.kepler_rendezvous import KeplerRendezvousEnv
+from mech_envs.systems import rendezvous_reference as reference
+from mech_envs.systems import rendezvous_solution as solution
 from mech_envs.systems.low_thrust import (
     TIME_UNIT_DAYS,
     VELOCITY_UNIT_KM_S,
@@ -135,7 +135,7 @@ def test_the_stored_solution_is_feasible_and_beats_the_published_optimum():
     """The stored 40-segment optimum, flown open loop from the exact start, arrives within 1e-6 of
     Mars's state (relative) with FLOWN_FINAL_MASS_KG (603.45 kg): 0.58 % above Zavoli & Federici's
     599.97 kg optimum, which these equations therefore do not make optimal (module docstring of
-    mech_envs.rendezvous_reference); the return is the final mass fraction less one."""
+    mech_envs.systems.rendezvous_reference); the return is the final mass fraction less one."""
     env = gym.make(ENV, launch_error=(0.0, 0.0))
     total, terminated, info = fly(env, solution.CONTROLS)
     assert terminated and info["is_success"]

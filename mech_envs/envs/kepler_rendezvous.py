@@ -2,7 +2,7 @@
 
 The physics is :mod:`mech_envs.systems.low_thrust` (``RocketTwoBody``: Kepler's problem with a
 rocket, in AU and μ_sun = 1); the published problem and its reference solution are
-:mod:`mech_envs.rendezvous_reference` (stored: :mod:`mech_envs.rendezvous_solution`); this module
+:mod:`mech_envs.systems.rendezvous_reference` (stored: :mod:`mech_envs.systems.rendezvous_solution`); this module
 holds the task, written once (:mod:`mech_envs.envs.task`).
 """
 
@@ -19,14 +19,6 @@ from mech_envs.render.canvas import Canvas
 from mech_envs.render.gravitation import CRAFT, GUIDE, SUN, TRAIL
 from mech_envs.render.gravitation import TARGET as GREEN
 from mech_envs.render.text import draw_legend
-from mech_envs.rendezvous_reference import (
-    PUBLISHED_OPTIMUM_KG,
-    PUBLISHED_RL_KG,
-    START,
-    TARGET,
-    TIME_OF_FLIGHT,
-)
-from mech_envs.rendezvous_solution import FLOWN_FINAL_MASS_KG
 from mech_envs.systems import low_thrust_fast as kernels
 from mech_envs.systems.gravitation_formulas import conic_elements, too_coarse
 from mech_envs.systems.low_thrust import (
@@ -37,6 +29,14 @@ from mech_envs.systems.low_thrust import (
     RocketTwoBody,
     rocket_rates,
 )
+from mech_envs.systems.rendezvous_reference import (
+    PUBLISHED_OPTIMUM_KG,
+    PUBLISHED_RL_KG,
+    START,
+    TARGET,
+    TIME_OF_FLIGHT,
+)
+from mech_envs.systems.rendezvous_solution import FLOWN_FINAL_MASS_KG
 
 X = state_fields(RocketTwoBody)
 U = fields(*RocketTwoBody.control_labels, name="Control")
@@ -161,7 +161,7 @@ class KeplerRendezvousEnv(ThrustTask):
     Yardsticks, in final mass: Zavoli & Federici's indirect-method optimum arrives with
     **599.97 kg**, their PPO agent (an impulsive Sims-Flanagan model, the constraint met to 10⁻³)
     with **600.23 kg**.  This project's optimum of the very same equations, by direct multiple
-    shooting with IPOPT (:mod:`mech_envs.rendezvous_reference`; each solution flown again by
+    shooting with IPOPT (:mod:`mech_envs.systems.rendezvous_reference`; each solution flown again by
     SciPy's DOP853), is **603.45 kg** on the env's 40 segments and **603.91 kg** on 400: 0.58 %
     and 0.66 % *above* the published optimum, so that 599.97 kg is not the optimum of these
     equations and constants (their trajectory, whose thrust differentiated from their data file

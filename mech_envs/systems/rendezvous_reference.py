@@ -16,7 +16,7 @@ is not smooth at zero thrust, so the throttle ``s_k = |u_k|`` is a variable of i
 ``|u_k|² <= s_k² , 0 <= s_k <= 1`` (tight at an optimum: thrust below the throttle wastes mass).
 
 What it finds (``benchmarks/rendezvous_reference.py``, which prints it and stores the 40-segment
-solutions in :mod:`mech_envs.rendezvous_solution` for the env's controller): 603.456 kg on the env's
+solutions in :mod:`mech_envs.systems.rendezvous_solution` for the env's controller): 603.456 kg on the env's
 40 segments (2-5 s), 603.917 kg on 400 segments of one RK4 step (15-20 s; the continuous optimum to
 ~0.01 kg), each flown again by SciPy's DOP853 to Mars's state within 6·10⁻⁷ (603.453 and
 603.913 kg with the mass flow of ``|u_k|``).  That is 0.58 % and 0.66 % *more* than the published
