@@ -27,7 +27,9 @@ from scipy.integrate import solve_ivp
 from mech_envs.systems import rendezvous_reference as reference
 from mech_envs.systems.low_thrust import exhaust_speed_unit, rocket_rates, thrust_unit
 
-OUT = pathlib.Path(__file__).resolve().parents[1] / "mech_envs" / "rendezvous_solution.py"
+OUT = (
+    pathlib.Path(__file__).resolve().parents[1] / "mech_envs" / "systems" / "rendezvous_solution.py"
+)
 
 
 def fly_dop853(controls, time_of_flight=reference.TIME_OF_FLIGHT, start=reference.START):
