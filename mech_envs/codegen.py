@@ -43,9 +43,13 @@ def cache_directory() -> pathlib.Path:
     return pathlib.Path(root) / "generated"
 
 
+#: part of every key: a change of how formulas are printed is a change of every generated file
+PRINTER = "printer v2"  # v2: integer powers in parentheses (v1 printed x/y**2 as x/y*y)
+
+
 def key_of(*parts) -> str:
-    """A stable hash of the parts' text (sympy's ``srepr`` for expressions)."""
-    text = "\n".join(sp.srepr(p) if isinstance(p, sp.Basic) else repr(p) for p in parts)
+    """A stable hash of the parts' text (sympy's ``srepr`` for expressions) and :data:`PRINTER`."""
+    text = "\n".join(sp.srepr(p) if isinstance(p, sp.Basic) else repr(p) for p in (PRINTER, *parts))
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -74,8 +78,8 @@ def load(key: str, make_source) -> types.ModuleType:
 
 class Printer(NumPyPrinter):
     """sympy's numpy printer, with the numpy module spelled ``numpy`` (the generated files import it
-    so) and integer powers as products where short (numba and numpy compute ``x**2`` alike, but a
-    product avoids ``pow`` on a negative base)."""
+    so) and integer powers as products where short, in parentheses (numba and numpy compute ``x**2``
+    alike, but a product avoids ``pow`` on a negative base)."""
 
     def __init__(self):
         super().__init__(
@@ -102,8 +106,9 @@ class Printer(NumPyPrinter):
     def _print_Pow(self, expr, rational=False):
         base, exponent = expr.as_base_exp()
         if exponent.is_Integer and 2 <= int(exponent) <= 3:
+            # parenthesised: sympy prints a denominator's factors bare, and x_3/x_0*x_0 is not x_3/x_0**2
             factor = self.parenthesize(base, 100)
-            return "*".join([factor] * int(exponent))
+            return "(" + "*".join([factor] * int(exponent)) + ")"
         return super()._print_Pow(expr, rational=rational)
 
 
