@@ -1,11 +1,13 @@
-"""Your own system from T and V: :class:`LagrangianModel` (Lagrange's equations derived from
-``L = T - V`` by sympy, :mod:`mech_envs.systems.lagrangian_model`) and :func:`register`, which makes a model a Gymnasium id
-(:class:`~mech_envs.envs.lagrangian_env.LagrangianEnv`).
+"""Your own system from T and V, or from H: :class:`LagrangianModel` (Lagrange's equations derived
+from ``L = T - V - U`` by sympy, with friction from Rayleigh's F,
+:mod:`mech_envs.systems.lagrangian_model`), :class:`HamiltonianModel` (Hamilton's equations from
+``H(q, p, t)``, :mod:`mech_envs.systems.hamiltonian_model`) and :func:`register`, which makes
+either a Gymnasium id (:class:`~mech_envs.envs.lagrangian_env.LagrangianEnv`).
 
-This module is the front door only: the model (physics, below the envs) and the env (a task over
-it) live in their layers, and this one stands above both::
+This module is the front door only: the models (physics, below the envs) and the env (a task over
+them) live in their layers, and this one stands above both::
 
-    from mech_envs.lagrangian import LagrangianModel, register
+    from mech_envs.lagrangian import HamiltonianModel, LagrangianModel, register
 """
 
 from __future__ import annotations
@@ -14,20 +16,30 @@ import gymnasium as gym
 
 from mech_envs.envs.lagrangian_env import ENTRY_POINT, LagrangianEnv
 from mech_envs.registration import ENV_IDS
+from mech_envs.systems.hamiltonian_model import HamiltonianModel
 from mech_envs.systems.lagrangian_model import (
     LagrangianModel,
     LagrangianSystem,
+    MechanicalModel,
     check_assumptions,
 )
 from mech_envs.vector import vector_entry_point
 
-__all__ = ["LagrangianModel", "LagrangianSystem", "check_assumptions", "register"]
+__all__ = [
+    "HamiltonianModel",
+    "LagrangianModel",
+    "LagrangianSystem",
+    "MechanicalModel",
+    "check_assumptions",
+    "register",
+]
 
 
 def register(
-    env_id: str, model: LagrangianModel | str, max_episode_steps: int = 200, **task_kwargs
+    env_id: str, model: MechanicalModel | str, max_episode_steps: int = 200, **task_kwargs
 ) -> None:
-    """Register ``env_id`` as a :class:`~mech_envs.envs.lagrangian_env.LagrangianEnv` of ``model`` with the
+    """Register ``env_id`` as a :class:`~mech_envs.envs.lagrangian_env.LagrangianEnv` of ``model`` (a
+    :class:`LagrangianModel` or a :class:`HamiltonianModel`) with the
     task arguments ``task_kwargs``: then ``gym.make(env_id)``, ``gym.make_vec(env_id, n,
     vectorization_mode="vector_entry_point")``, ``mech_envs.make_sb3_vec_env(env_id, n)``, ``python -m
     training.train --env env_id --gym-packages <your module>`` and rl-zoo3 (``--gym-packages``) reach it.

@@ -1,6 +1,7 @@
-"""LagrangianEnv: a Gymnasium env from a :class:`~mech_envs.lagrangian.LagrangianModel` and a task spec.
+"""LagrangianEnv: a Gymnasium env from a :class:`~mech_envs.lagrangian.LagrangianModel` (or a
+:class:`~mech_envs.lagrangian.HamiltonianModel`) and a task spec.
 
-The user writes T and V (sympy), says which coordinates are actuated and how hard, what state to
+The user writes T and V (or H; sympy), says which coordinates are actuated and how hard, what state to
 reach, what ends an episode and how to score it; the env is a task written once
 (:mod:`mech_envs.envs.task`) like every registered one: the model's equations of motion, energy and
 conserved momenta are generated as formulas (:meth:`LagrangianModel.generated`, cached on disk),
@@ -25,7 +26,7 @@ from mech_envs.envs.base import MechEnv
 from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula, where
 from mech_envs.render.lagrangian_family import draw_dials
-from mech_envs.systems.lagrangian_model import LagrangianModel
+from mech_envs.systems.lagrangian_model import LagrangianModel, MechanicalModel
 
 #: where the zero of an angular coordinate points in the picture (the angle grows counterclockwise)
 ZERO_DIRECTIONS = {"down": -np.pi / 2, "up": np.pi / 2, "right": 0.0, "left": np.pi}
@@ -51,8 +52,10 @@ _UNSET = object()
 
 
 def _model(name, value):
-    if not isinstance(value, LagrangianModel):
-        raise TypeError(f"{name} must be a LagrangianModel, got {type(value).__name__}")
+    if not isinstance(value, MechanicalModel):
+        raise TypeError(
+            f"{name} must be a LagrangianModel or a HamiltonianModel, got {type(value).__name__}"
+        )
     return value
 
 
@@ -86,10 +89,12 @@ class LagrangianEnv(MechEnv):
     r"""Drive any Lagrangian system to a target state with bounded generalised forces.
 
     ## Description
-    The equations of motion are Lagrange's, ``d/dt (∂L/∂q') - ∂L/∂q = Q``, derived symbolically from
-    the model's T and V by :class:`~mech_envs.lagrangian.LagrangianModel`, generated as compiled
-    formulas and integrated by RK4 in the state ``x = (q, q')`` (plus ``t`` if L depends on time
-    explicitly, starting at 0).
+    The equations of motion are Lagrange's, ``d/dt (∂L/∂q') - ∂L/∂q = Q - ∂F/∂q'``, derived
+    symbolically from the model's T, V (and U, F) by :class:`~mech_envs.lagrangian.LagrangianModel`,
+    generated as compiled formulas and integrated by RK4 in the state ``x = (q, q')`` (plus ``t`` if
+    L depends on time explicitly, starting at 0).  For a
+    :class:`~mech_envs.lagrangian.HamiltonianModel` they are Hamilton's, ``q' = ∂H/∂p``,
+    ``p' = -∂H/∂q - ∂F/∂q' + Q``, in the state ``x = (q, p)``: read ``p`` for ``q'`` below.
 
     ## Action Space
     ``Box(-1, 1, (m,), float32)``: the generalised forces on the ``actuated`` coordinates (then the
@@ -98,7 +103,8 @@ class LagrangianEnv(MechEnv):
 
     ## Observation Space
     ``Box(-obs_bound, obs_bound, (d,), float32)`` (clipped): for each coordinate, ``(cos q, sin q)`` if it
-    is in ``angular``, else ``q - q*``; then ``q' / velocity_scale`` for every coordinate.
+    is in ``angular``, else ``q - q*``; then ``q' / velocity_scale`` (``p / velocity_scale``) for
+    every coordinate.
 
     ## Rewards
     With ``e = x - x*`` (angle errors wrapped to (-π, π]) and ``W = diag(state_cost)``:
@@ -117,8 +123,9 @@ class LagrangianEnv(MechEnv):
     every state component at that step (and not terminated).
 
     ## Info
-    ``energy`` (T + V: a force acts, so it is reported, not checked), the conserved momenta ``p_<q>``
-    of the cyclic coordinates no control acts on (with their drift since reset), ``is_success``.
+    ``energy`` (T + V + U₀, or H: a force acts, so it is reported, not checked), the conserved
+    momenta ``p_<q>`` (a HamiltonianModel's by their own names) of the cyclic coordinates no control
+    or friction acts on (with their drift since reset), ``is_success``.
 
     ## Arguments
     {arguments}
@@ -142,7 +149,8 @@ class LagrangianEnv(MechEnv):
 
     ## References
     Goldstein, *Classical Mechanics* (3rd ed.) §1.3-1.6 (constraints, generalised coordinates and
-    forces, Lagrange's equations from T and V), §2.6 (cyclic coordinates and their conserved
+    forces, Lagrange's equations from T and V, velocity-dependent potentials and Rayleigh's
+    dissipation function in §1.5), §2.6 (cyclic coordinates and their conserved
     momenta), §8.1 (the Legendre transform to H and Hamilton's equations); Arnold, *Mathematical
     Methods of Classical Mechanics* §13-15.
 
@@ -156,8 +164,16 @@ class LagrangianEnv(MechEnv):
     """
 
     arguments = (
-        Argument("model", None, "a :class:`~mech_envs.lagrangian.LagrangianModel`", _model, "-"),
-        Argument("parameters", None, "``{symbol: value}`` for T and V's parameters", _as_is, "{}"),
+        Argument(
+            "model",
+            None,
+            "a :class:`~mech_envs.lagrangian.LagrangianModel` or :class:`~mech_envs.lagrangian.HamiltonianModel`",
+            _model,
+            "-",
+        ),
+        Argument(
+            "parameters", None, "``{symbol: value}`` for the model's parameters", _as_is, "{}"
+        ),
         Argument(
             "actuated",
             None,
@@ -393,7 +409,7 @@ class LagrangianEnv(MechEnv):
                 f"bounds of {model.coordinates[i]} ({self.low[i]:g}, {self.high[i]:g}) must contain the "
                 f"start: initial_state ± initial_noise spans [{lowest[i]:g}, {highest[i]:g}]"
             )
-        model.check_mass_matrix(self.initial_state[:n], system.parameters, "the start state")
+        model.check_mass_matrix(self.initial_state, system.parameters, "the start state")
         directions = (
             self.zero_direction
             if isinstance(self.zero_direction, Mapping)
@@ -424,9 +440,9 @@ class LagrangianEnv(MechEnv):
             type(self).rates(centre, np.zeros(system.control_dim), np.array(parameters), rates)
         if not np.all(np.isfinite(rates[: 2 * n])):  # the mass matrix is regular (checked above)
             raise ValueError(
-                f"the accelerations at the start state {self.initial_state.tolist()} with the "
+                f"the rates at the start state {self.initial_state.tolist()} with the "
                 f"parameters {validation.shown({str(k): v for k, v in system.parameters.items()}, 120)} "
-                "are not finite: T or V is singular there (a 1/q, say); move initial_state or "
+                f"are not finite: {model.described} is singular there (a 1/q, say); move initial_state or "
                 "choose other parameters"
             )
         if (
@@ -497,24 +513,24 @@ def _load_reference(reference: str) -> dict:
         value = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as error:
         raise ValueError(f"model: cannot import {reference!r} ({error})") from None
-    if callable(value) and not isinstance(value, LagrangianModel):
+    if callable(value) and not isinstance(value, MechanicalModel):
         value = value()
-    if isinstance(value, LagrangianModel):
+    if isinstance(value, MechanicalModel):
         return {"model": value}
-    if isinstance(value, Mapping) and isinstance(value.get("model"), LagrangianModel):
+    if isinstance(value, Mapping) and isinstance(value.get("model"), MechanicalModel):
         unknown = sorted(set(value) - _ARGUMENT_NAMES)
         if unknown:
             raise ValueError(f"model: {reference!r} gives arguments LagrangianEnv lacks: {unknown}")
         return dict(value)
     raise TypeError(
-        f"model: {reference!r} must name a LagrangianModel, or a function returning one or "
+        f"model: {reference!r} must name a LagrangianModel or HamiltonianModel, or a function returning one or "
         f"LagrangianEnv's arguments (a dict with 'model'), got {type(value).__name__}"
     )
 
 
 def referenced(reference: str) -> dict:
     """The arguments a ``"module:attr"`` reference stands for: attr (or what calling it returns) is
-    a :class:`LagrangianModel` (the ``model``) or a dict of this env's arguments with ``model``
+    a :class:`LagrangianModel` or HamiltonianModel (the ``model``) or a dict of this env's arguments with ``model``
     among them.  A spec registered by reference holds that string, not sympy objects, so
     ``gym.spec(id).to_json()`` serialises it (Minari) and a worker re-imports the system by name."""
     return dict(_load_reference(reference))
@@ -527,7 +543,7 @@ def _rebuild(given):
 _CLASSES: dict[tuple, type] = {}  # (generated module, angular mask) -> the model's task class
 
 
-def _task_class(model: LagrangianModel, actuated, terminate, angular) -> type:
+def _task_class(model: MechanicalModel, actuated, terminate, angular) -> type:
     """The task class of one model: its records and the generated formulas, made once per process."""
     generated = model.generated(actuated, terminate)
     coordinates = model.coordinates
@@ -544,12 +560,7 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
     n = len(model.coordinates)
     names = [q.func.__name__ for q in model.coordinates]
     controls = len(actuated) + len(model.driven)
-    X = fields(
-        *names,
-        *[f"{name}_dot" for name in names],
-        *(["t"] if model.explicitly_time_dependent else []),
-        name="State",
-    )
+    X = fields(*model.state_labels(), name="State")
     P = fields(
         *[f"param_{name}" for name in model.parameter_names()],
         "dt",
@@ -568,7 +579,7 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
     )
     conserved = model.conserved_under(actuated)
     M = fields("steps", name="Memory")
-    V = fields(*[f"p_{q.func.__name__}" for q in conserved], name="Invariants")
+    V = fields(*[model.momentum_label(q) for q in conserved], name="Invariants")
     T = fields("tracking", "action", name="Terms")
     I = fields("energy", "is_success", name="Info")  # noqa: E741
     O = fields(
@@ -577,7 +588,7 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
             for name, a in zip(names, angular_mask)
             for part in ((f"cos_{name}", f"sin_{name}") if a else (name,))
         ],
-        *[f"{name}_dot" for name in names],
+        *model.second_labels,
         name="Observation",
     )
     # the formulas below close over plain ints, not the records: numba keys its disk cache on a pickle of
@@ -712,4 +723,4 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
     return type(f"LagrangianEnv_{namespace['key']}", (LagrangianEnv,), namespace)
 
 
-__all__ = ["LagrangianEnv", "sp"]
+__all__ = ["LagrangianEnv", "LagrangianModel", "sp"]  # the doctest reads LagrangianModel and sp
