@@ -53,6 +53,7 @@ CHALLENGE_PLOT = "challenge-returns.png"
 PHYSICS_TESTS = (
     "test_rigid_body.py",
     "test_lagrangian.py",
+    "test_hamiltonian.py",
     "test_sliding_wedge.py",
     "test_spherical_pendulum.py",
     "test_spherical_pendulum_swing_up.py",

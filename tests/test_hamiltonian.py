@@ -100,7 +100,7 @@ def test_a_charged_spherical_pendulum_follows_newton_and_lorentz(charged_models)
         ours = solve_ivp(rates_of(system), (0, 4), x0, **DOP853)
         angles = ours.sol(TIMES)
         bob = np.stack([sphere(a, b, l) for a, b in angles[:2].T], axis=1)
-        np.testing.assert_allclose(bob, expected, rtol=0, atol=1e-8, err_msg=form)
+        np.testing.assert_allclose(bob, expected, rtol=0, atol=1e-10, err_msg=form)
     # the Legendre transform of T - V - U is the minimal-coupling H, and p_φ is canonical
     assert (
         sp.simplify(
@@ -143,7 +143,7 @@ def test_an_elastic_pendulum_follows_newton_with_the_spring_force(spring_models,
         system = model.to_system(by_symbol(model, values), actuated=[])
         ours = solve_ivp(rates_of(system), (0, 4), x0, **DOP853).sol(TIMES)
         bob = np.stack([ours[0] * np.sin(ours[1]), -ours[0] * np.cos(ours[1])])
-        np.testing.assert_allclose(bob, expected, rtol=0, atol=1e-8, err_msg=type(model).__name__)
+        np.testing.assert_allclose(bob, expected, rtol=0, atol=1e-10, err_msg=type(model).__name__)
 
 
 def test_energy_is_conserved_without_friction_and_falls_at_2F_with_it(
@@ -164,7 +164,7 @@ def test_energy_is_conserved_without_friction_and_falls_at_2F_with_it(
 
         run = solve_ivp(augmented, (0, 8), np.r_[x0, 0.0], **DOP853)
         energy = system.energy(run.y[:4].T)
-        np.testing.assert_allclose(energy + run.y[4], energy[0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(energy + run.y[4], energy[0], rtol=0, atol=1e-10)
         if c:
             assert energy[0] - energy[-1] > 0.5  # and the loss is real
     lagrangian = charged_models[0]
@@ -176,7 +176,7 @@ def test_energy_is_conserved_without_friction_and_falls_at_2F_with_it(
     th, _, th_d, ph_d = run.y
     by_hand = m * l**2 * (th_d**2 + np.sin(th) ** 2 * ph_d**2) / 2 - m * g * l * np.cos(th)
     np.testing.assert_allclose(system.energy(run.y.T), by_hand, rtol=1e-12)
-    np.testing.assert_allclose(by_hand, by_hand[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(by_hand, by_hand[0], rtol=0, atol=1e-10)
 
 
 def test_a_cyclic_momentum_is_conserved_where_no_force_acts_on_it(charged_models):
@@ -437,10 +437,13 @@ def refusal(error, make) -> str:
     ],
 )
 def test_bad_models_are_refused_in_one_line(make, error, expected):
+    """A bad H, momenta, F or U: refused at construction, in one line naming the cause."""
     assert expected in refusal(error, make)
 
 
 def test_a_negative_damping_value_and_a_bad_start_are_refused():
+    """What only the values can tell: a damping coefficient < 0, a zero mass in H at the start;
+    and a HamiltonianModel's ``terminate`` reads momenta, not velocities."""
     c = sp.Symbol("c")  # no assumptions: only its value can say
     model = HamiltonianModel(px**2 / (2 * mass) + x**2 / 2, [x], [px], t, F=c * x.diff(t) ** 2 / 2)
     message = refusal(ValueError, lambda: model.to_system({mass: 1.0, c: -0.5}))

@@ -691,8 +691,8 @@ class LagrangianModel(MechanicalModel):
 
     @property
     def energy(self) -> sp.Expr:
-        """The energy ``T + V + U₀`` in coordinate functions (T + V without U)."""
-        return self._to_functions(self._energy_symbols)
+        """The energy ``T + V + U₀`` in coordinate functions (T + V without U), simplified."""
+        return sp.simplify(self._to_functions(self._energy_symbols))
 
     @cached_property
     def _momenta_symbols(self) -> dict:
