@@ -26,7 +26,10 @@ from mech_envs.envs.base import MechEnv
 from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.formula import formula, where
 from mech_envs.render.lagrangian_family import draw_dials
-from mech_envs.systems.lagrangian_model import LagrangianModel, MechanicalModel
+from mech_envs.systems.lagrangian_model import (  # LagrangianModel: for the docstring's example
+    LagrangianModel,  # noqa: F401
+    MechanicalModel,
+)
 
 #: where the zero of an angular coordinate points in the picture (the angle grows counterclockwise)
 ZERO_DIRECTIONS = {"down": -np.pi / 2, "up": np.pi / 2, "right": 0.0, "left": np.pi}
@@ -723,4 +726,4 @@ def _make_task_class(model, generated, actuated, angular_mask) -> type:
     return type(f"LagrangianEnv_{namespace['key']}", (LagrangianEnv,), namespace)
 
 
-__all__ = ["LagrangianEnv", "LagrangianModel", "sp"]  # the doctest reads LagrangianModel and sp
+__all__ = ["LagrangianEnv", "sp"]
