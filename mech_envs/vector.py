@@ -219,12 +219,12 @@ class BatchedEpisodes:
                 randomization.write_records(task, drawn_values, columns)
             elif varied:
                 drawn_values = self._as_arrays(row_values)
-            sampled = [j for j in range(rows.size) if draws[j] is not None]
             if uniform is not None:
                 episode_units, draw_units = np.split(units[:, size:], [uniform[0]], axis=1)
                 episode_parameters = task.episode_of_uniforms(episode_units)
                 new = task.built_states(task.draws_of_uniforms(draw_units), columns)
-            elif sampled:  # each row's draws: its own generator's, after its episode parameters
+            elif sampled := [j for j in range(rows.size) if draws[j] is not None]:
+                # each row's draws: its own generator's, after its episode parameters
                 new[sampled] = task.built_states(
                     np.array([draws[j] for j in sampled], dtype=np.float64).reshape(
                         len(sampled), -1
