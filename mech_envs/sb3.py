@@ -40,6 +40,8 @@ class MechSB3VecEnv(VecEnv):
         task: the :class:`MechEnv` subclass or its entry point (``"module:Class"``).
         num_envs: number of sub-envs.
         max_episode_steps: truncation limit (None: none).
+        num_threads: how many threads step the batch (None: every core, where the batch is large
+            enough to pay: :class:`~mech_envs.vector.MechVectorEnv`).
         **env_kwargs: the task's constructor arguments (including ``render_mode``).
     """
 
@@ -48,10 +50,11 @@ class MechSB3VecEnv(VecEnv):
         task: type[MechEnv] | str,
         num_envs: int = 1,
         max_episode_steps: int | None = None,
+        num_threads: int | None = None,
         **env_kwargs,
     ):
         self.task = make_task(task, env_kwargs, max_episode_steps)
-        self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
+        self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps, num_threads)
         super().__init__(
             self.episodes.num_envs, self.task.observation_space, self.task.action_space
         )
@@ -224,12 +227,14 @@ def make_sb3_vec_env(
     seed: int | None = None,
     monitor: bool = False,
     max_episode_steps: int | None = None,
+    num_threads: int | None = None,
     **env_kwargs,
 ) -> VecEnv:
     """The SB3 vec env of a registered mech_envs id, as ``make_vec_env`` would give with
     ``DummyVecEnv``: the id's task and ``max_episode_steps``, sub-env ``i`` seeded ``seed + i`` at the
     first reset.  ``monitor=True`` wraps it in ``VecMonitor`` (episode returns for SB3's logger);
-    ``max_episode_steps`` overrides the spec's, as in ``gym.make``."""
+    ``max_episode_steps`` overrides the spec's, as in ``gym.make``; ``num_threads`` as in
+    :class:`~mech_envs.vector.MechVectorEnv` (None: every core, for batches large enough)."""
     spec = gym.spec(env_id)
     if not isinstance(spec.entry_point, str):
         raise ValueError(f"{env_id} has no string entry point to build a batched env from")
@@ -237,7 +242,13 @@ def make_sb3_vec_env(
     steps = (
         max_episode_steps or kwargs.pop("max_episode_steps", None) or spec.max_episode_steps
     )  # a task's own count, if any
-    venv = MechSB3VecEnv(spec.entry_point, num_envs=n_envs, max_episode_steps=steps, **kwargs)
+    venv = MechSB3VecEnv(
+        spec.entry_point,
+        num_envs=n_envs,
+        max_episode_steps=steps,
+        num_threads=num_threads,
+        **kwargs,
+    )
     if seed is not None:
         venv.action_space.seed(seed)
     venv.seed(seed)

@@ -30,7 +30,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from mech_envs import validation, variation
+from mech_envs import threads, validation, variation
 from mech_envs.envs.base import (
     MechEnv,
     check_arguments_run,
@@ -66,9 +66,18 @@ class BatchedEpisodes:
     step also terminated.
     """
 
-    def __init__(self, task: MechEnv, num_envs: int, max_episode_steps: int | None):
+    def __init__(
+        self,
+        task: MechEnv,
+        num_envs: int,
+        max_episode_steps: int | None,
+        num_threads: int | None = None,
+    ):
         self.task = task
         self.num_envs = validation.integer_at_least("num_envs", num_envs, 1)
+        # how many threads step the rows (mech_envs.threads: every core, where the batch pays)
+        self.num_threads = threads.threads_for(num_threads, self.num_envs)
+        self._blocks: threads.RowBlocks | None = None  # the rows' blocks, made at the first step
         self.max_episode_steps = (
             None
             if max_episode_steps is None
@@ -361,6 +370,7 @@ class BatchedEpisodes:
         compiled.begin(new, memory, start, columns, out)
         if everything:  # self.memory and self.start_invariants are views of the packed arrays
             self.parameters = np.ascontiguousarray(columns)
+            self._blocks = None  # made anew from these columns at the next step
             self._nominal_parameters = nominal and self.channel is None
             self.states, self._packed_memory, self._packed_start, self._begun = (
                 new,
@@ -378,6 +388,8 @@ class BatchedEpisodes:
             if not (nominal and self._nominal_parameters):
                 self.parameters[:, rows] = columns
                 self._nominal_parameters = False
+                if self._blocks is not None:
+                    self._blocks.set_parameter_columns(rows, columns)
 
     def task_changed(self) -> None:
         """Read the task's parameters anew (after ``set_attr``): the driver takes them as numbers."""
@@ -388,6 +400,7 @@ class BatchedEpisodes:
                     "the task no longer has the layout it started with: reset every sub-env"
                 )
             self.compiled = self.task._compiled = compiled
+            self._blocks = None
             if self.values is None:  # rows whose values vary keep them until their next reset
                 self.parameters = compiled.columns(self.num_envs)
                 self._nominal_parameters = self.channel is None
@@ -429,25 +442,35 @@ class BatchedEpisodes:
 
     def _step_compiled(self, actions: np.ndarray):
         compiled, channel = self.compiled, self.channel
-        out = np.empty((compiled.layout.width, self.num_envs))
         delivered, push = (actions, None) if channel is None else channel.act(actions)
-        compiled.step(
-            self.states,
-            self._packed_memory,
-            self._packed_start,
-            delivered,
-            NO_PUSH if push is None else push,
-            self.parameters,
-            out,
-        )
+        push = NO_PUSH if push is None else push
+        arrays = (self.states, self._packed_memory, self._packed_start, delivered, push)
+        blocks = self._row_blocks()
+        if blocks is None:
+            out = np.empty((compiled.layout.width, self.num_envs))
+            compiled.step(*arrays, self.parameters, out)
+        else:
+            out = blocks.step(compiled.step, *arrays, compiled.layout.width)
         reward, terminated, bad, terms, info, observations = compiled.layout.batched(out)
         self._output = (terms, info, observations)
         self._fresh[:] = False
         if channel is not None:
             self._seen = channel.observe(observations)
             channel.drift(self.parameters)
+            if blocks is not None and channel.drift_slots.size:
+                blocks.set_parameters(self.parameters)
             channel.advance()
         return reward, terminated, bad, terms
+
+    def _row_blocks(self) -> threads.RowBlocks | None:
+        """The rows' blocks for the step's threads (None: one thread steps them all, as it does
+        on the numpy reference driver, which holds the GIL)."""
+        if self.num_threads == 1 or not self.compiled.releases_gil:
+            return None
+        if self._blocks is None:
+            self._blocks = threads.RowBlocks(self.num_envs, self.num_threads)
+            self._blocks.set_parameters(self.parameters)
+        return self._blocks
 
     def observations(self) -> np.ndarray:
         """The observations every row shows: the latest step's, and for rows reset since, their
@@ -583,6 +606,9 @@ class MechVectorEnv(VectorEnv):
             observation and info in ``info["final_obs"]`` and ``info["final_info"]``, as
             ``SyncVectorEnv`` does), or ``DISABLED`` (ended sub-envs wait for
             ``reset(options={"reset_mask": ...})``; stepping one first raises).
+        num_threads: how many threads step the batch (None: every core this process may use),
+            each a contiguous block of at least ``mech_envs.threads.MIN_ROWS_PER_THREAD`` rows
+            (fewer threads where the batch is smaller); the results are the same for any number.
         **env_kwargs: the task's constructor arguments (inertia, dt, substeps, ...).
     """
 
@@ -600,6 +626,7 @@ class MechVectorEnv(VectorEnv):
         render_mode: str | None = None,
         render_envs: int = 1,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        num_threads: int | None = None,
         **env_kwargs,
     ):
         try:
@@ -612,7 +639,7 @@ class MechVectorEnv(VectorEnv):
         if render_mode is not None:
             validation.one_of("render_mode (or None)", render_mode, self.metadata["render_modes"])
         self.task = make_task(task, env_kwargs, max_episode_steps)
-        self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps)
+        self.episodes = BatchedEpisodes(self.task, num_envs, max_episode_steps, num_threads)
         self.num_envs = self.episodes.num_envs
         self.render_mode = render_mode
         self.render_envs = min(

@@ -31,7 +31,7 @@ LADDER = (
     ("what varies", ("mech_envs.variation", "mech_envs.challenges")),
     ("one env", ("mech_envs.envs.base",)),
     ("the tasks", ("mech_envs.envs",)),
-    ("batches", ("mech_envs.vector", "mech_envs.sb3", "mech_envs.wrappers")),
+    ("batches", ("mech_envs.threads", "mech_envs.vector", "mech_envs.sb3", "mech_envs.wrappers")),
     ("the front", ("mech_envs",)),  # registry, ladders, controllers, lagrangian, the package
     ("training", ("training",)),
     ("benchmarks", ("benchmarks",)),

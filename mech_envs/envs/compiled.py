@@ -158,7 +158,9 @@ class Layout:
 class CompiledStep:
     """A driver: its kernels (module docstring) and the task's parameter record."""
 
-    def __init__(self, step, begin, parameters, layout: Layout, build=None, report=None):
+    def __init__(
+        self, step, begin, parameters, layout: Layout, build=None, report=None, releases_gil=False
+    ):
         self.step, self.begin, self.layout, self.build, self.report = (
             step,
             begin,
@@ -166,6 +168,8 @@ class CompiledStep:
             build,
             report,
         )
+        #: whether ``step`` runs without the GIL (numba's ``nogil``), so that threads may share a batch
+        self.releases_gil = releases_gil
         # one column (P, 1): the kernels take the record of each row as a column of (P, B)
         self.parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1, 1)
 

@@ -445,7 +445,9 @@ def compiled_step(env) -> CompiledStep | None:
     if not f.kernels:
         return None
     step, begin, build, report_rows = f.kernels
-    return CompiledStep(step, begin, pack_record(env), f.output_layout, build, report_rows)
+    return CompiledStep(
+        step, begin, pack_record(env), f.output_layout, build, report_rows, releases_gil=True
+    )
 
 
 def _compile(f, env):

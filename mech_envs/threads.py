@@ -1,0 +1,104 @@
+"""A batch's rows stepped on several cores: contiguous blocks of rows, one thread each.
+
+The compiled step is one numba kernel that releases the GIL (``nogil``), so threads of this
+process can run it on disjoint rows at once.  Each block keeps its own contiguous copy of its rows'
+parameter record and gets an output of its own: a block as a view ``p[:, lo:hi]`` has numba's
+``A`` layout, which kept LLVM from vectorising the system kernels across rows (IntermediateAxis,
+N = 4096: 4.5 ms a step in two views against 2.9 ms whole) and would compile every kernel a
+second time.  As contiguous blocks the kernels are the single-thread ones, called on fewer rows.
+
+Rows never read each other, so the result does not depend on the number of threads, bit for bit
+(tests/test_threads.py).  The pool is made in the process that uses it: a forked child (SB3's
+``SubprocVecEnv``, a Ray worker) makes its own at its first step.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from mech_envs import validation
+
+#: fewer rows than this a thread do not pay for the handing over (benchmarks/throughput.py's
+#: thread-scaling rows: at 256 rows a thread, two threads stepped IntermediateAxis no faster than one)
+MIN_ROWS_PER_THREAD = 512
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity, which a container or ``taskset`` narrows)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def threads_for(num_threads: int | None, num_rows: int) -> int:
+    """How many threads step ``num_rows`` rows: ``num_threads`` (None: every available core), but
+    no more than leave each thread :data:`MIN_ROWS_PER_THREAD` rows."""
+    if num_threads is None:
+        num_threads = available_cores()
+    else:
+        num_threads = validation.integer_at_least("num_threads (or None)", num_threads, 1)
+    return max(1, min(num_threads, num_rows // MIN_ROWS_PER_THREAD))
+
+
+_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """This process's pool of ``workers`` threads (a forked child's pool is its own: the parent's
+    threads do not exist in it)."""
+    key = (os.getpid(), workers)
+    pool = _pools.get(key)
+    if pool is None:
+        pool = _pools[key] = ThreadPoolExecutor(workers, thread_name_prefix="mech_envs-rows")
+    return pool
+
+
+class RowBlocks:
+    """``num_rows`` rows as ``threads`` contiguous blocks of (nearly) equal size."""
+
+    def __init__(self, num_rows: int, threads: int):
+        edges = np.linspace(0, num_rows, threads + 1).round().astype(int)
+        self.bounds = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        self.parameters: list[np.ndarray] | None = None  # each block's columns, contiguous
+
+    @property
+    def threads(self) -> int:
+        return len(self.bounds)
+
+    def set_parameters(self, parameters: np.ndarray) -> None:
+        """Copy every row's parameter columns ``(P, B)`` into the blocks."""
+        self.parameters = [np.ascontiguousarray(parameters[:, lo:hi]) for lo, hi in self.bounds]
+
+    def set_parameter_columns(self, rows: np.ndarray, columns: np.ndarray) -> None:
+        """Rows ``rows`` (increasing or not) now have the parameter columns ``columns`` ``(P, len(rows))``."""
+        for (lo, hi), block in zip(self.bounds, self.parameters):
+            inside = (rows >= lo) & (rows < hi)
+            if inside.any():
+                block[:, rows[inside] - lo] = columns[:, inside]
+
+    def step(self, step, states, memory, start, actions, push, width: int) -> np.ndarray:
+        """The compiled ``step`` kernel on every block at once, in place as the kernel works;
+        the output ``(width, B)`` of all rows."""
+        outputs = [np.empty((width, hi - lo)) for lo, hi in self.bounds]
+
+        def run(k: int) -> int:
+            lo, hi = self.bounds[k]
+            return step(
+                states[lo:hi],
+                memory[lo:hi],
+                start[lo:hi],
+                actions[lo:hi],
+                push if push.shape[0] == 0 else push[lo:hi],
+                self.parameters[k],
+                outputs[k],
+            )
+
+        others = [_pool(self.threads - 1).submit(run, k) for k in range(1, self.threads)]
+        run(0)  # this thread takes the first block
+        for done in others:
+            done.result()
+        return np.concatenate(outputs, axis=1)

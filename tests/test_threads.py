@@ -1,0 +1,113 @@
+"""The native vector envs stepped on several threads (mech_envs.threads): the same results, bit for
+bit, for any number of threads and any split of the rows, with resets, randomised arguments and
+a drifting challenge; the argument reaches the batch from ``gym.make_vec`` and SB3's adapter; a
+forked child steps a batch its parent made."""
+
+import multiprocessing
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mech_envs  # noqa: F401  (registers the ids)
+from mech_envs import fast, threads
+from mech_envs.sb3 import make_sb3_vec_env
+
+pytestmark = pytest.mark.skipif(not fast.ENABLED, reason="threads step the compiled driver only")
+
+# a rigid body (with a drifting challenge), a Lagrangian system with randomised arguments, a
+# gravitation task, each with episodes short enough that rows reset during the rollout
+CASES = [
+    ("mech_envs/IntermediateAxis-v0", {"challenge": "hard", "max_episode_steps": 17}),
+    ("mech_envs/SlidingWedge-Randomized-v0", {"max_episode_steps": 23}),
+    ("mech_envs/KeplerTransfer-v0", {"max_episode_steps": 11}),
+]
+
+
+def rollout(env_id, kwargs, num_threads, num_envs=37, steps=40):
+    envs = gym.make_vec(env_id, num_envs=num_envs, num_threads=num_threads, **kwargs)
+    observation, info = envs.reset(seed=5)
+    envs.action_space.seed(1)
+    actions = [envs.action_space.sample() for _ in range(steps)]
+    record = [observation]
+    for action in actions:
+        observation, reward, terminated, truncated, info = envs.step(action)
+        record += [observation, reward, terminated, truncated]
+        record += [np.asarray(v) for k, v in sorted(info.items()) if k != "parameters"]
+    used = envs.unwrapped.episodes._blocks
+    envs.close()
+    return record, (1 if used is None else used.threads)
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), CASES, ids=[c[0].split("/")[1] for c in CASES])
+def test_any_number_of_threads_gives_the_same_rollout_bit_for_bit(monkeypatch, env_id, kwargs):
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)  # blocks of 12-13, 9-10 rows
+    one, used_one = rollout(env_id, kwargs, 1)
+    for count in (3, 4):
+        many, used = rollout(env_id, kwargs, count)
+        assert (used_one, used) == (1, count)
+        assert len(many) == len(one)
+        for a, b in zip(one, many):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_the_thread_count_follows_the_cores_and_the_batch():
+    cores = threads.available_cores()
+    rows = threads.MIN_ROWS_PER_THREAD
+    assert threads.threads_for(None, 64 * rows) == min(cores, 64)
+    assert threads.threads_for(3, 64 * rows) == 3
+    assert threads.threads_for(8, 2 * rows + 1) == 2  # each thread keeps its minimum of rows
+    assert threads.threads_for(None, rows - 1) == 1
+    blocks = threads.RowBlocks(10, 3)
+    assert blocks.bounds == [(0, 3), (3, 7), (7, 10)]
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, "2"])
+def test_a_bad_thread_count_is_refused_by_name(bad):
+    with pytest.raises((ValueError, TypeError), match="num_threads"):
+        gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=4, num_threads=bad)
+
+
+def test_the_argument_reaches_the_batch_through_both_front_doors(monkeypatch):
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 8)
+    envs = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=16, num_threads=2)
+    assert envs.unwrapped.episodes.num_threads == 2
+    venv = make_sb3_vec_env("mech_envs/IntermediateAxis-v0", n_envs=16, seed=0, num_threads=2)
+    assert venv.episodes.num_threads == 2
+    venv.reset()
+    venv.step(np.zeros((16, 3)))
+    assert venv.episodes._blocks.threads == 2
+    small = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=15, num_threads=2)
+    assert small.unwrapped.episodes.num_threads == 1  # too few rows for two blocks of 8
+
+
+def test_the_numpy_reference_driver_is_stepped_on_one_thread(monkeypatch):
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)
+    envs = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=16, num_threads=2)
+    envs.reset(seed=0)
+    episodes = envs.unwrapped.episodes
+    assert episodes._row_blocks() is not None
+    episodes.compiled.releases_gil = False  # as the reference driver's CompiledStep says
+    episodes._blocks = None
+    assert episodes._row_blocks() is None
+
+
+def _step_in_child(envs, queue):
+    observation, *_ = envs.step(np.zeros(envs.action_space.shape))
+    queue.put(observation)
+
+
+def test_a_forked_child_steps_a_batch_its_parent_stepped_on_threads(monkeypatch):
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)
+    envs = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=16, num_threads=2)
+    envs.reset(seed=0)
+    envs.step(np.zeros(envs.action_space.shape))  # the parent's pool exists now
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_step_in_child, args=(envs, queue))
+    child.start()
+    from_child = queue.get(timeout=60)
+    child.join(timeout=60)
+    assert child.exitcode == 0
+    observation, *_ = envs.step(np.zeros(envs.action_space.shape))
+    np.testing.assert_array_equal(from_child, observation)
