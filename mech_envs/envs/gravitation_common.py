@@ -31,6 +31,7 @@ from mech_envs.systems.gravitation_formulas import (
     position,
     potential_energy,
     primaries_frame,
+    primaries_on_circle,
     synodic_coordinates,
     too_coarse,
     velocity,
@@ -69,6 +70,24 @@ class ThrustTask(MechEnv):
 def delta_v_km_s(env, delta_v):
     """A gravitation task's Δv (``info["delta_v"]``, the task's velocity units) in km/s."""
     return np.asarray(delta_v, dtype=np.float64) * env.unwrapped.velocity_unit_km_s
+
+
+@formula(inline=True)
+def three_body_rates(x, u, gm1, gm2, gm3, dx):
+    """``dx`` of three bodies' state (the nine position components, then the nine velocity
+    components) under their gravity (``gm_i = G m_i``) and body 3's thrust ``u`` (an acceleration)."""
+    a = kernels.three_body_acceleration(
+        (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8]),
+        u[U.thrust_x],
+        u[U.thrust_y],
+        u[U.thrust_z],
+        gm1,
+        gm2,
+        gm3,
+    )
+    for j in range(9):
+        dx[j] = x[9 + j]
+        dx[9 + j] = a[j]
 
 
 @formula(inline=True)
@@ -115,6 +134,21 @@ EARTH_MOON_RECORD = (
     "l1_x",
 )
 P = fields(*EARTH_MOON_RECORD, name="Record")
+
+
+@formula(inline=True)
+def place_primaries(x, phase, p):
+    """The Earth and the Moon (bodies 1 and 2) into ``x``: on their circular orbit about the centre
+    of mass at ``phase`` (rad), unit separation."""
+    r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
+        phase, p[P.earth_mass], p[P.moon_mass], p[P.gravitational_constant], 1.0
+    )
+    put3(x, X.x1, r1x, r1y, r1z)
+    put3(x, X.x2, r2x, r2y, r2z)
+    put3(x, X.vx1, v1x, v1y, v1z)
+    put3(x, X.vx2, v2x, v2y, v2z)
+
+
 V = fields(
     "energy", ("linear_momentum", 3), ("angular_momentum", 3), "jacobi_constant", name="Invariants"
 )
@@ -281,19 +315,7 @@ class EarthMoonTask(ThrustTask):
     @staticmethod
     @formula
     def rates(x, u, p, dx):
-        # the state is the nine position components, then the nine velocity components
-        a = kernels.three_body_acceleration(
-            (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8]),
-            u[U.thrust_x],
-            u[U.thrust_y],
-            u[U.thrust_z],
-            p[P.gm_earth],
-            p[P.gm_moon],
-            p[P.gm_craft],
-        )
-        for j in range(9):
-            dx[j] = x[9 + j]
-            dx[9 + j] = a[j]
+        three_body_rates(x, u, p[P.gm_earth], p[P.gm_moon], p[P.gm_craft], dx)
 
     @staticmethod
     @formula

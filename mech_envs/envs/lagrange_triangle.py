@@ -14,7 +14,7 @@ import numpy as np
 
 from mech_envs import challenges, validation
 from mech_envs.envs.gravitation_common import V_ANY_MASSES as V
-from mech_envs.envs.gravitation_common import ThrustTask, U, X
+from mech_envs.envs.gravitation_common import ThrustTask, U, X, three_body_rates
 from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, timing
 from mech_envs.formula import all_finite, formula, put3, where
 from mech_envs.render.canvas import Canvas
@@ -464,19 +464,7 @@ class LagrangeTriangleEnv(ThrustTask):
     @staticmethod
     @formula
     def rates(x, u, p, dx):
-        # the state is the nine position components, then the nine velocity components
-        a = kernels.three_body_acceleration(
-            (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8]),
-            u[U.thrust_x],
-            u[U.thrust_y],
-            u[U.thrust_z],
-            p[P.gm1],
-            p[P.gm2],
-            p[P.gm3],
-        )
-        for j in range(9):
-            dx[j] = x[9 + j]
-            dx[9 + j] = a[j]
+        three_body_rates(x, u, p[P.gm1], p[P.gm2], p[P.gm3], dx)
 
     @staticmethod
     @formula

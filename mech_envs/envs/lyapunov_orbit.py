@@ -26,7 +26,7 @@ from mech_envs.envs.task import Argument, TaskLayout, fields, timing
 from mech_envs.fast import numba
 from mech_envs.formula import clip, formula, norm3, put3, where
 from mech_envs.render.gravitation import draw_periodic_orbit
-from mech_envs.systems.gravitation_formulas import inertial_coordinates, primaries_on_circle
+from mech_envs.systems.gravitation_formulas import inertial_coordinates
 from mech_envs.systems.lyapunov import lyapunov_orbit
 
 #: the reference orbit's table: this many states equally spaced in time over a period, joined by
@@ -533,17 +533,7 @@ class LyapunovOrbitEnv(EarthMoonTask):
     def initial_state(d, p, x):
         # the primaries on their circle at a uniform phase, the craft on the orbit at a uniform phase
         # of it plus uniform in-plane offsets
-        r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
-            0.0 + (TAU - 0.0) * d[D.phase],
-            p[P.earth_mass],
-            p[P.moon_mass],
-            p[P.gravitational_constant],
-            1.0,
-        )
-        put3(x, X.x1, r1x, r1y, r1z)
-        put3(x, X.x2, r2x, r2y, r2z)
-        put3(x, X.vx1, v1x, v1y, v1z)
-        put3(x, X.vx2, v2x, v2y, v2z)
+        common.place_primaries(x, 0.0 + (TAU - 0.0) * d[D.phase], p)
         ox, oy, ovx, ovy = orbit_point(p, d[D.orbit_phase])
         r, w = p[P.position_noise], p[P.velocity_noise] * p[P.mean_motion]
         rx, ry, rz, vx, vy, vz = inertial_coordinates(

@@ -15,7 +15,7 @@ from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, TAU, EarthMoonT
 from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, timing
 from mech_envs.formula import formula, get3, norm3, put3
 from mech_envs.render.gravitation import draw_synodic
-from mech_envs.systems.gravitation_formulas import inertial_coordinates, primaries_on_circle
+from mech_envs.systems.gravitation_formulas import inertial_coordinates
 
 P = fields(
     *EARTH_MOON_RECORD, "radius", "fuel_weight", "position_noise", "velocity_noise", name="Record"
@@ -255,17 +255,7 @@ class ThreeBodyStationKeepingEnv(EarthMoonTask):
     @formula
     def initial_state(d, p, x):
         # the primaries on their circle at a uniform phase, the craft at L1 co-rotating plus uniform offsets
-        r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
-            0.0 + (TAU - 0.0) * d[D.phase],
-            p[P.earth_mass],
-            p[P.moon_mass],
-            p[P.gravitational_constant],
-            1.0,
-        )
-        put3(x, X.x1, r1x, r1y, r1z)
-        put3(x, X.x2, r2x, r2y, r2z)
-        put3(x, X.vx1, v1x, v1y, v1z)
-        put3(x, X.vx2, v2x, v2y, v2z)
+        common.place_primaries(x, 0.0 + (TAU - 0.0) * d[D.phase], p)
         r, w, n = p[P.position_noise], p[P.velocity_noise], p[P.mean_motion]
         ux, uy, uz = get3(d, D.position_noise)
         wx, wy, wz = get3(d, D.velocity_noise)

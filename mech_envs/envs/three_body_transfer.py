@@ -13,14 +13,13 @@ from mech_envs import challenges, validation
 from mech_envs.envs import gravitation_common as common
 from mech_envs.envs.gravitation_common import EARTH_MOON_RECORD, EarthMoonTask, V, X
 from mech_envs.envs.task import Argument, TaskLayout, fields, pack_record, timing
-from mech_envs.formula import formula, norm3, put3, where
+from mech_envs.formula import formula, get3, norm3, put3, where
 from mech_envs.render.gravitation import draw_synodic
 from mech_envs.systems.gravitation import collinear_lagrange_points
 from mech_envs.systems.gravitation_formulas import (
     inertial_coordinates,
     jacobi_integral,
     position,
-    primaries_on_circle,
     synodic_coordinates,
     velocity,
 )
@@ -396,13 +395,9 @@ class ThreeBodyTransferEnv(EarthMoonTask):
     @formula
     def initial_state(d, p, x):
         # the primaries on their circle at the drawn phase, the craft on a prograde circular Earth orbit
-        r1x, r1y, r1z, r2x, r2y, r2z, v1x, v1y, v1z, v2x, v2y, v2z = primaries_on_circle(
-            d[D.phase], p[P.earth_mass], p[P.moon_mass], p[P.gravitational_constant], 1.0
-        )
-        put3(x, X.x1, r1x, r1y, r1z)
-        put3(x, X.x2, r2x, r2y, r2z)
-        put3(x, X.vx1, v1x, v1y, v1z)
-        put3(x, X.vx2, v2x, v2y, v2z)
+        common.place_primaries(x, d[D.phase], p)
+        r1x, r1y, r1z = get3(x, X.x1)
+        v1x, v1y, v1z = get3(x, X.vx1)
         radius, speed = p[P.start_radius], np.sqrt(p[P.gm_earth] / p[P.start_radius])
         c, s = np.cos(d[D.angle]), np.sin(d[D.angle])
         # or the neck start: at L1, moving at sqrt(neck_start) in the co-rotating frame (so that
