@@ -207,12 +207,13 @@ def _cells(kernel):
 def test_lagrangian_family_kernels_are_keyed_on_the_physics():
     """The kernels inline the systems' component functions from other files, which numba's cache does
     not track: each kernel closes over a hash of those functions' code, and numba keys its cache on it."""
+    from mech_envs import integrators
     from mech_envs.systems import lagrangian_family_fast as lff
     from mech_envs.systems import sliding_wedge, spherical_pendulum
 
-    assert _cells(lff._rk4_wedge) == [fast.stamp(sliding_wedge.rates)]
+    assert _cells(lff._rk4_wedge) == [fast.stamp(sliding_wedge.rates, integrators)]
     assert _cells(lff._rk4_pendulum) == [
-        fast.stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere)
+        fast.stamp(spherical_pendulum.acceleration, spherical_pendulum.onto_sphere, integrators)
     ]
     assert fast.stamp(sliding_wedge.rates) != fast.stamp(spherical_pendulum.acceleration)
 

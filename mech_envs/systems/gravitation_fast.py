@@ -30,6 +30,7 @@ import numpy as np
 
 from mech_envs.fast import inline, njit
 from mech_envs.formula import formula
+from mech_envs.integrators import inlined_rk4_step
 
 
 # ----- TwoBody -------------------------------------------------------------------------------
@@ -46,35 +47,25 @@ def kepler_acceleration(x, y, z, ux, uy, uz, gamma):
 _kepler_acceleration = inline(kepler_acceleration)  # the kernel's handle
 
 
+@inline
+def _kepler_rates(y, a):
+    """``(v, -γ r / |r|³ + u)`` of the state tuple ``y`` with the row's thrust and γ ``a``."""
+    acceleration = _kepler_acceleration(y[0], y[1], y[2], a[0], a[1], a[2], a[3])
+    return (y[3], y[4], y[5], acceleration[0], acceleration[1], acceleration[2])
+
+
 @njit
 def two_body_columns(s, u, gamma, dt, substeps):
     """``substeps`` RK4 steps over ``dt`` of the columns of ``s`` (6, B) in place, controls ``u`` (3, B),
     ``gamma`` per row (B,)."""
     h = dt / substeps
-    g = 0.5 * h
-    w = h / 6.0
     X, Y, Z, VX, VY, VZ = s[0], s[1], s[2], s[3], s[4], s[5]
     UX, UY, UZ = u[0], u[1], u[2]
     for _ in range(substeps):
         for r in range(s.shape[1]):
-            x, y, z, vx, vy, vz = X[r], Y[r], Z[r], VX[r], VY[r], VZ[r]
-            ux, uy, uz, mu = UX[r], UY[r], UZ[r], gamma[r]
-            a1 = _kepler_acceleration(x, y, z, ux, uy, uz, mu)  # k1 = (v, a1)
-            x2, y2, z2 = x + g * vx, y + g * vy, z + g * vz
-            vx2, vy2, vz2 = vx + g * a1[0], vy + g * a1[1], vz + g * a1[2]
-            a2 = _kepler_acceleration(x2, y2, z2, ux, uy, uz, mu)  # k2 = (v2, a2)
-            x3, y3, z3 = x + g * vx2, y + g * vy2, z + g * vz2
-            vx3, vy3, vz3 = vx + g * a2[0], vy + g * a2[1], vz + g * a2[2]
-            a3 = _kepler_acceleration(x3, y3, z3, ux, uy, uz, mu)  # k3 = (v3, a3)
-            x4, y4, z4 = x + h * vx3, y + h * vy3, z + h * vz3
-            vx4, vy4, vz4 = vx + h * a3[0], vy + h * a3[1], vz + h * a3[2]
-            a4 = _kepler_acceleration(x4, y4, z4, ux, uy, uz, mu)  # k4 = (v4, a4)
-            X[r] = x + w * ((vx + 2.0 * (vx2 + vx3)) + vx4)
-            Y[r] = y + w * ((vy + 2.0 * (vy2 + vy3)) + vy4)
-            Z[r] = z + w * ((vz + 2.0 * (vz2 + vz3)) + vz4)
-            VX[r] = vx + w * ((a1[0] + 2.0 * (a2[0] + a3[0])) + a4[0])
-            VY[r] = vy + w * ((a1[1] + 2.0 * (a2[1] + a3[1])) + a4[1])
-            VZ[r] = vz + w * ((a1[2] + 2.0 * (a2[2] + a3[2])) + a4[2])
+            y = (X[r], Y[r], Z[r], VX[r], VY[r], VZ[r])
+            row = (UX[r], UY[r], UZ[r], gamma[r])
+            X[r], Y[r], Z[r], VX[r], VY[r], VZ[r] = inlined_rk4_step(_kepler_rates, y, row, h)
     return s
 
 
@@ -120,35 +111,11 @@ _three_body_acceleration = inline(three_body_acceleration)  # the kernels' handl
 
 
 @inline
-def _axpy9(x, f, k):
-    """``x + f k`` of 9-tuples."""
-    return (
-        x[0] + f * k[0],
-        x[1] + f * k[1],
-        x[2] + f * k[2],
-        x[3] + f * k[3],
-        x[4] + f * k[4],
-        x[5] + f * k[5],
-        x[6] + f * k[6],
-        x[7] + f * k[7],
-        x[8] + f * k[8],
-    )
-
-
-@inline
-def _rk4_sum9(x, w, k1, k2, k3, k4):
-    """``x + w (k1 + 2 (k2 + k3) + k4)`` of 9-tuples, summed as :func:`~mech_envs.integrators.rk4_step`."""
-    return (
-        x[0] + w * ((k1[0] + 2.0 * (k2[0] + k3[0])) + k4[0]),
-        x[1] + w * ((k1[1] + 2.0 * (k2[1] + k3[1])) + k4[1]),
-        x[2] + w * ((k1[2] + 2.0 * (k2[2] + k3[2])) + k4[2]),
-        x[3] + w * ((k1[3] + 2.0 * (k2[3] + k3[3])) + k4[3]),
-        x[4] + w * ((k1[4] + 2.0 * (k2[4] + k3[4])) + k4[4]),
-        x[5] + w * ((k1[5] + 2.0 * (k2[5] + k3[5])) + k4[5]),
-        x[6] + w * ((k1[6] + 2.0 * (k2[6] + k3[6])) + k4[6]),
-        x[7] + w * ((k1[7] + 2.0 * (k2[7] + k3[7])) + k4[7]),
-        x[8] + w * ((k1[8] + 2.0 * (k2[8] + k3[8])) + k4[8]),
-    )
+def _three_body_rates(y, a):
+    """``(v, a(r))`` of the 18-tuple ``y`` (the nine positions, then the nine velocities) with the row's
+    thrust on body 3 and masses G m ``a``."""
+    acceleration = _three_body_acceleration(y[:9], a[0], a[1], a[2], a[3], a[4], a[5])
+    return y[9:] + acceleration
 
 
 LANES = 8  # rows per packed block of the three-body kernel
@@ -201,8 +168,6 @@ def three_body_blocks(x, dt, substeps):
     arrays apart); in one flat array at offsets it can compute, it needs no checks.
     """
     h = dt / substeps
-    g = 0.5 * h
-    w = h / 6.0
     for q in range(np.uint64(x.size) // _BLOCK):
         base = np.uint64(q) * _BLOCK
         for _ in range(substeps):  # a block stays in L1 over the substeps
@@ -213,23 +178,11 @@ def three_body_blocks(x, dt, substeps):
                 ux, uy, uz = x[t], x[t + _L], x[t + _L + _L]
                 k = r + _MASSES
                 gm0, gm1, gm2 = x[k], x[k + _L], x[k + _L + _L]
-                a1 = _three_body_acceleration(p, ux, uy, uz, gm0, gm1, gm2)  # k1 = (v, a1)
-                v2 = _axpy9(v, g, a1)
-                a2 = _three_body_acceleration(
-                    _axpy9(p, g, v), ux, uy, uz, gm0, gm1, gm2
-                )  # k2 = (v2, a2)
-                v3 = _axpy9(v, g, a2)
-                a3 = _three_body_acceleration(
-                    _axpy9(p, g, v2), ux, uy, uz, gm0, gm1, gm2
-                )  # k3 = (v3, a3)
-                v4 = _axpy9(v, h, a3)
-                a4 = _three_body_acceleration(
-                    _axpy9(p, h, v3), ux, uy, uz, gm0, gm1, gm2
-                )  # k4 = (v4, a4)
-                # x + h/6 (k1 + 2 (k2 + k3) + k4), written out: a loop over the components here would
-                # be the innermost loop, and LLVM vectorises only that one
-                _store9(x, r, _rk4_sum9(p, w, v, v2, v3, v4))
-                _store9(x, r + _VELOCITY, _rk4_sum9(v, w, a1, a2, a3, a4))
+                # the whole RK4 step in registers: a loop over the components here would be the
+                # innermost loop, and LLVM vectorises only that one
+                y = inlined_rk4_step(_three_body_rates, p + v, (ux, uy, uz, gm0, gm1, gm2), h)
+                _store9(x, r, y[:9])
+                _store9(x, r + _VELOCITY, y[9:])
     return x
 
 
@@ -282,8 +235,6 @@ def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
     masses per row: for fewer rows than a block (a single env), which would pad a block to
     :data:`LANES` rows."""
     h = dt / substeps
-    g = 0.5 * h
-    w = h / 6.0
     for r in range(rows.shape[0]):
         p = (
             rows[r, 0],
@@ -309,15 +260,10 @@ def three_body_rows(rows, controls, gm0, gm1, gm2, dt, substeps):
         )
         ux, uy, uz = controls[r, 0], controls[r, 1], controls[r, 2]
         m0, m1, m2 = gm0[r], gm1[r], gm2[r]
+        y = p + v
         for _ in range(substeps):
-            a1 = _three_body_acceleration(p, ux, uy, uz, m0, m1, m2)
-            v2 = _axpy9(v, g, a1)
-            a2 = _three_body_acceleration(_axpy9(p, g, v), ux, uy, uz, m0, m1, m2)
-            v3 = _axpy9(v, g, a2)
-            a3 = _three_body_acceleration(_axpy9(p, g, v2), ux, uy, uz, m0, m1, m2)
-            v4 = _axpy9(v, h, a3)
-            a4 = _three_body_acceleration(_axpy9(p, h, v3), ux, uy, uz, m0, m1, m2)
-            p, v = _rk4_sum9(p, w, v, v2, v3, v4), _rk4_sum9(v, w, a1, a2, a3, a4)
+            y = inlined_rk4_step(_three_body_rates, y, (ux, uy, uz, m0, m1, m2), h)
+        p, v = y[:9], y[9:]
         for c in range(9):
             rows[r, c], rows[r, 9 + c] = p[c], v[c]
     return rows

@@ -6,8 +6,8 @@ to 1e-12 with the numpy form as the reference::
 
     I w' = (I w) x w + tau_body + M g R (zb_2, -zb_1, 0) + (0, 0, -c w3),    q' = ½ q ⊗ (0, w)
 
-then RK4 as :func:`mech_envs.integrators.rk4_step` and the quaternion renormalisation of
-``RigidBody.project``.
+then RK4, :func:`mech_envs.integrators.rk4_step` itself compiled in, and the quaternion
+renormalisation of ``RigidBody.project``.
 
 Layout, chosen by measurement (BENCHMARKS.md): the batch is transposed to components x rows and the
 innermost loop runs over rows with one whole RK4 step in registers, so LLVM vectorises it across
@@ -23,6 +23,7 @@ import numpy as np
 
 from mech_envs.fast import inline, njit
 from mech_envs.formula import formula
+from mech_envs.integrators import inlined_rk4_step
 
 
 @formula(inline=True)
@@ -80,6 +81,16 @@ def unit(qw, qx, qy, qz):
 _unit = inline(unit)
 
 
+@inline
+def _rates(y, a):
+    """:func:`components` of the state tuple ``y`` with the row's arguments ``a`` (torque, moments,
+    mgr, c, the three flags): the rates as :data:`~mech_envs.integrators.inlined_rk4_step` calls them."""
+    return derivative(
+        y[0], y[1], y[2], y[3], y[4], y[5], y[6],
+        a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10],
+    )  # fmt: skip
+
+
 @njit
 def rk4_columns(x, u, i1, i2, i3, mgr, spin_friction, dt, substeps, inertial, gravity, friction):
     """``substeps`` RK4 steps over ``dt`` of the columns of ``x`` (7, B) in place, controls ``u``
@@ -87,104 +98,15 @@ def rk4_columns(x, u, i1, i2, i3, mgr, spin_friction, dt, substeps, inertial, gr
     per row, (B,) each (each row its own body: the task's parameter record is per row); ``mgr`` is
     read only with ``gravity``, ``spin_friction`` only with ``friction``."""
     h = dt / substeps
-    g = 0.5 * h
-    s = h / 6.0
     X0, X1, X2, X3, X4, X5, X6 = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
     U0, U1, U2 = u[0], u[1], u[2]
     for _ in range(substeps):
         for r in range(x.shape[1]):
-            x0, x1, x2, x3, x4, x5, x6 = X0[r], X1[r], X2[r], X3[r], X4[r], X5[r], X6[r]
-            t1, t2, t3 = U0[r], U1[r], U2[r]
-            j1, j2, j3 = i1[r], i2[r], i3[r]
             m = mgr[r] if gravity else 0.0
             f = spin_friction[r] if friction else 0.0
-            a = derivative(
-                x0,
-                x1,
-                x2,
-                x3,
-                x4,
-                x5,
-                x6,
-                t1,
-                t2,
-                t3,
-                j1,
-                j2,
-                j3,
-                m,
-                f,
-                inertial,
-                gravity,
-                friction,
-            )
-            b = derivative(
-                x0 + g * a[0],
-                x1 + g * a[1],
-                x2 + g * a[2],
-                x3 + g * a[3],
-                x4 + g * a[4],
-                x5 + g * a[5],
-                x6 + g * a[6],
-                t1,
-                t2,
-                t3,
-                j1,
-                j2,
-                j3,
-                m,
-                f,
-                inertial,
-                gravity,
-                friction,
-            )
-            c = derivative(
-                x0 + g * b[0],
-                x1 + g * b[1],
-                x2 + g * b[2],
-                x3 + g * b[3],
-                x4 + g * b[4],
-                x5 + g * b[5],
-                x6 + g * b[6],
-                t1,
-                t2,
-                t3,
-                j1,
-                j2,
-                j3,
-                m,
-                f,
-                inertial,
-                gravity,
-                friction,
-            )
-            d = derivative(
-                x0 + h * c[0],
-                x1 + h * c[1],
-                x2 + h * c[2],
-                x3 + h * c[3],
-                x4 + h * c[4],
-                x5 + h * c[5],
-                x6 + h * c[6],
-                t1,
-                t2,
-                t3,
-                j1,
-                j2,
-                j3,
-                m,
-                f,
-                inertial,
-                gravity,
-                friction,
-            )
-            X0[r] = x0 + s * (a[0] + 2.0 * (b[0] + c[0]) + d[0])
-            X1[r] = x1 + s * (a[1] + 2.0 * (b[1] + c[1]) + d[1])
-            X2[r] = x2 + s * (a[2] + 2.0 * (b[2] + c[2]) + d[2])
-            X3[r] = x3 + s * (a[3] + 2.0 * (b[3] + c[3]) + d[3])
-            X4[r] = x4 + s * (a[4] + 2.0 * (b[4] + c[4]) + d[4])
-            X5[r] = x5 + s * (a[5] + 2.0 * (b[5] + c[5]) + d[5])
-            X6[r] = x6 + s * (a[6] + 2.0 * (b[6] + c[6]) + d[6])
+            row = (U0[r], U1[r], U2[r], i1[r], i2[r], i3[r], m, f, inertial, gravity, friction)
+            y = (X0[r], X1[r], X2[r], X3[r], X4[r], X5[r], X6[r])
+            X0[r], X1[r], X2[r], X3[r], X4[r], X5[r], X6[r] = inlined_rk4_step(_rates, y, row, h)
     for r in range(x.shape[1]):
         X0[r], X1[r], X2[r], X3[r] = _unit(X0[r], X1[r], X2[r], X3[r])
     return x
