@@ -366,9 +366,12 @@ class TwoBody(System):
         self.gamma = validation.positive("gamma", gamma)
 
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
-        r, v = state[..., :3], state[..., 3:]
-        rr = np.sum(r * r, axis=-1, keepdims=True)
-        return np.concatenate([v, -self.gamma * r / (rr * np.sqrt(rr)) + control], axis=-1)
+        """``(v, -γ r / |r|³ + u)``: the kernel's own acceleration
+        (:func:`~mech_envs.systems.gravitation_fast.kepler_acceleration`) on numpy arrays."""
+        x, y, z, vx, vy, vz = np.moveaxis(np.asarray(state, dtype=np.float64), -1, 0)
+        ux, uy, uz = np.moveaxis(np.asarray(control, dtype=np.float64), -1, 0)
+        rates = (vx, vy, vz, *gravitation_fast.kepler_acceleration(x, y, z, ux, uy, uz, self.gamma))
+        return np.stack(np.broadcast_arrays(*rates), axis=-1)
 
     def fast_integrator(self):
         """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""

@@ -36,9 +36,9 @@ from mech_envs.integrators import inlined_rk4_step
 # ----- TwoBody -------------------------------------------------------------------------------
 @formula  # the tasks' rates formula calls it on numpy columns; the kernel inlines it (below)
 def kepler_acceleration(x, y, z, ux, uy, uz, gamma):
-    """``-γ r / |r|³ + u``, rr = (x² + y²) + z² as ``TwoBody.derivative`` sums it.  One division
-    ``γ / |r|³`` instead of the reference's three ``(-γ x) / |r|³``: the divisions bound the kernel's
-    rate, and the results differ in the last bit only."""
+    """``-γ r / |r|³ + u`` with rr = (x² + y²) + z²: the two-body equations, once (``TwoBody.derivative``
+    calls it on numpy arrays).  One division ``γ / |r|³``, not three ``(-γ x) / |r|³``: the divisions
+    bound the kernel's rate."""
     rr = (x * x + y * y) + z * z
     q = -gamma / (rr * np.sqrt(rr))
     return q * x + ux, q * y + uy, q * z + uz

@@ -28,7 +28,6 @@ from mech_envs import rotations, validation
 from mech_envs.formula import formula
 from mech_envs.systems import rigid_body_fast
 from mech_envs.systems.base import System
-from mech_envs.systems.rigid_body_fast import spin_friction_torque
 
 
 # ----- components, written once (numpy arrays or one row's scalars) ----------------------------------
@@ -156,20 +155,22 @@ class RigidBody(System):
 
     # ----- dynamics -----------------------------------------------------------------------
     def derivative(self, state: np.ndarray, control: np.ndarray) -> np.ndarray:
-        """``(q', w')`` of shape (..., 7) for torques (..., 3) in N·m."""
-        q, w = state[..., :4], state[..., 4:]
-        torque = control if self.torque_frame == "body" else rotations.rotate_inverse(q, control)
-        if self.mgR:
-            zb = self.vertical_in_body(q)
-            torque = torque + self.mgR * np.stack(
-                [zb[..., 1], -zb[..., 0], np.zeros_like(zb[..., 0])], axis=-1
-            )
-        if self.spin_friction:
-            friction = spin_friction_torque(w[..., 2], self.spin_friction)
-            zero = np.zeros_like(friction)
-            torque = torque + np.stack([zero, zero, friction], axis=-1)
-        w_dot = (rotations.cross(self.inertia * w, w) + torque) / self.inertia
-        return np.concatenate([rotations.kinematics(q, w), w_dot], axis=-1)
+        """``(q', w')`` of shape (..., 7) for torques (..., 3) in N·m: the kernels' own equations
+        (:func:`~mech_envs.systems.rigid_body_fast.components`) on numpy arrays."""
+        i1, i2, i3 = self.inertia
+        rates = rigid_body_fast.components(
+            *np.moveaxis(np.asarray(state, dtype=np.float64), -1, 0),
+            *np.moveaxis(np.asarray(control, dtype=np.float64), -1, 0),
+            i1,
+            i2,
+            i3,
+            self.mgR,
+            self.spin_friction,
+            self.torque_frame == "inertial",
+            bool(self.mgR),
+            bool(self.spin_friction),
+        )
+        return np.stack(np.broadcast_arrays(*rates), axis=-1)
 
     def project(self, state: np.ndarray) -> np.ndarray:
         """Renormalise the quaternion (once per control step)."""
