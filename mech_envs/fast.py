@@ -14,9 +14,9 @@ SphericalPendulum: they inline the systems' own component functions, so the equa
 systems/gravitation_fast.py (TwoBody, NBody).  The tasks' whole steps and resets are the task
 layer's compiled driver (:mod:`mech_envs.envs.task`), which calls these kernels for its substeps.
 
-Giving another system a fast path: override ``System.fast_integrator()`` to return a callable
-``(state, control, dt, substeps) -> new state`` batched over leading axes (``as_rows`` flattens them),
-doing what ``integrate_reference`` does; the single env, the vector envs and the SB3 adapter then use
+Giving another system a fast path: define its ``_integrate_fast(state, control, dt, substeps) -> new
+state``, batched over leading axes (``as_rows`` flattens them), doing what ``integrate_reference``
+does (``System.fast_integrator`` returns it when numba is there); the single env, the vector envs and the SB3 adapter then use
 it through ``System.integrate``, and tests/test_fast.py compares it with the reference on every
 registered id whose system has one.  What paid off (measured, BENCHMARKS.md): the batch as
 components x rows with the row loop innermost and branch-free (flags as compile-time constants,

@@ -62,9 +62,12 @@ class System:
         return self.project(rk4(self.derivative, state, control, dt, substeps))
 
     def fast_integrator(self):
-        """Optional plug-in: a compiled ``(state, control, dt, substeps) -> state`` doing exactly what
-        :meth:`integrate_reference` does (batched over leading axes), or None (the default)."""
-        return None
+        """The compiled ``(state, control, dt, substeps) -> state`` doing exactly what
+        :meth:`integrate_reference` does (batched over leading axes): a subclass's
+        ``_integrate_fast``, which calls its family's kernel; None without one or without numba."""
+        if fast_path.numba is None:
+            return None
+        return getattr(self, "_integrate_fast", None)
 
     def energy(self, state: np.ndarray) -> np.ndarray:
         """Total mechanical energy (...,)."""

@@ -154,10 +154,6 @@ class NBody(System):
         lead = state.shape[:-1]
         return np.concatenate([state[..., 3 * self.n_bodies :], acc.reshape(lead + (-1,))], axis=-1)
 
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
-
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
         out = gravitation_fast.integrate_nbody(rows, controls, self.gm, float(dt), int(substeps))
@@ -372,10 +368,6 @@ class TwoBody(System):
         ux, uy, uz = np.moveaxis(np.asarray(control, dtype=np.float64), -1, 0)
         rates = (vx, vy, vz, *gravitation_fast.kepler_acceleration(x, y, z, ux, uy, uz, self.gamma))
         return np.stack(np.broadcast_arrays(*rates), axis=-1)
-
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.gravitation_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
 
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)

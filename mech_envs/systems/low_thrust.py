@@ -72,10 +72,6 @@ class RocketTwoBody(System):
             np.broadcast_arrays(*rocket_rates(*s, *u, self.mu, self.exhaust_speed)), axis=-1
         )
 
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.low_thrust_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
-
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
         return integrate_rocket(

@@ -176,10 +176,6 @@ class RigidBody(System):
         """Renormalise the quaternion (once per control step)."""
         return np.concatenate([rotations.normalize(state[..., :4]), state[..., 4:]], axis=-1)
 
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.rigid_body_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
-
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 3)
         out = rigid_body_fast.integrate(

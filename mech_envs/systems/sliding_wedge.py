@@ -87,10 +87,6 @@ class SlidingWedge(System):
         )
         return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.lagrangian_family_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
-
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 1)
         out = lagrangian_family_fast.integrate_wedge(

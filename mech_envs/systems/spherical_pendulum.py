@@ -116,10 +116,6 @@ class SphericalPendulum(System):
         """Back onto the constraint: ``|r| = l`` and the velocity tangent to the sphere (:func:`onto_sphere`)."""
         return np.stack(onto_sphere(*(state[..., i] for i in range(6)), self.length), axis=-1)
 
-    def fast_integrator(self):
-        """The compiled kernel of :mod:`mech_envs.systems.lagrangian_family_fast` (None without numba)."""
-        return self._integrate_fast if fast_path.numba is not None else None
-
     def _integrate_fast(self, state, control, dt, substeps):
         rows, controls, lead = fast_path.as_rows(state, control, 2)
         out = lagrangian_family_fast.integrate_pendulum(
