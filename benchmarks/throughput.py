@@ -37,7 +37,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mech_envs  # noqa: E402
-from mech_envs import fast, threads  # noqa: E402
+from mech_envs import fast  # noqa: E402
 from mech_envs.envs.compiled import NO_PUSH  # noqa: E402
 
 ANCHOR = "CartPole-v1"
@@ -362,25 +362,15 @@ def main(argv=None) -> int:
     )
 
     # one round = every configuration once, anchors interleaved with the ids
-    # "vector" on one thread (num_threads=1), "cores" on every core (the default, mech_envs.threads)
-    configs = [
-        ("single", None),
-        ("vector", 1024),
-        ("vector", 4096),
-        ("cores", 4096),
-        ("sync", 1024),
-    ]
-    cores = threads.available_cores()
+    configs = [("single", None), ("vector", 1024), ("vector", 4096), ("sync", 1024)]
     rates: dict[tuple[str, str, int | None], list[float]] = {}
     ratios: dict[tuple[str, str, int | None], list[float]] = {}
 
     def measure(env_id, kind, n):
         if kind == "single":
             return time_single(env_id, args.seconds)
-        if kind in ("vector", "cores"):
-            if env_id == ANCHOR:  # Gymnasium's own vector env: numpy, one thread
-                return time_vector(env_id, n, args.seconds)
-            return time_vector(env_id, n, args.seconds, num_threads=1 if kind == "vector" else None)
+        if kind == "vector":
+            return time_vector(env_id, n, args.seconds)
         return time_vector(env_id, n, args.seconds, mode="sync", min_steps=2)
 
     for env_id in args.ids:  # warm-up: compile/load kernels, import everything
@@ -389,7 +379,10 @@ def main(argv=None) -> int:
     for round_ in range(args.repeats):
         for env_id in args.ids:
             for kind, n in configs:
-                anchor = measure(ANCHOR, kind, n)
+                anchor_kind = (
+                    "vector" if kind == "vector" else "single" if kind == "single" else "sync"
+                )
+                anchor = measure(ANCHOR, "vector" if anchor_kind == "vector" else anchor_kind, n)
                 ours = measure(env_id, kind, n)
                 rates.setdefault((ANCHOR, kind, n), []).append(anchor)
                 rates.setdefault((env_id, kind, n), []).append(ours)
@@ -408,30 +401,20 @@ def main(argv=None) -> int:
         )
         for env_id in args.ids
     }
-    # every core against one thread (both N = 4096), per round
-    scaling = {
-        env_id: statistics.median(
-            [c / v for c, v in zip(rates[(env_id, "cores", 4096)], rates[(env_id, "vector", 4096)])]
-        )
-        for env_id in args.ids
-    }
 
     lines = []
     lines.append(
-        "| id | single (gym.make) | ratio | vector N=1024 | ratio | vector N=4096 | ratio | "
-        f"vector N=4096, {cores} threads | ratio | SyncVectorEnv N=1024 | ratio | "
-        "vector / sync (N=1024) |"
+        "| id | single (gym.make) | ratio | vector N=1024 | ratio | vector N=4096 | ratio | SyncVectorEnv N=1024 | ratio | vector / sync (N=1024) |"
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
     lines.append(
         f"| {ANCHOR} (anchor) | {fmt(med[(ANCHOR, 'single', None)])} | 1 | {fmt(med[(ANCHOR, 'vector', 1024)])} | 1 | "
-        f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'cores', 4096)])} | 1 | "
-        f"{fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
+        f"{fmt(med[(ANCHOR, 'vector', 4096)])} | 1 | {fmt(med[(ANCHOR, 'sync', 1024)])} | 1 | "
         f"{med[(ANCHOR, 'vector', 1024)] / med[(ANCHOR, 'sync', 1024)]:.0f} |"
     )
     lines.append(
         f"| {REFERENCE} (Gymnasium's RK4 env, for scale) | {fmt(med[(REFERENCE, 'single', None)])} | "
-        f"{rmed[(REFERENCE, 'single', None)]:.3f} | | | | | | | | | |"
+        f"{rmed[(REFERENCE, 'single', None)]:.3f} | | | | | | | |"
     )
     for env_id in args.ids:
         cells = []
@@ -441,9 +424,8 @@ def main(argv=None) -> int:
     table = "\n".join(lines)
 
     targets = [
-        "| id | single ≥ target × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | "
-        f"{cores} threads ≥ 1.6 × one (N=4096) | memory N=65,536 < 1 GiB |",
-        "|---|---|---|---|---|---|",
+        "| id | single ≥ target × CartPole | vector N=4096 ≥ target × CartPole's | vector ≥ 20 × sync (N=1024) | memory N=65,536 < 1 GiB |",
+        "|---|---|---|---|---|",
     ]
     mem_lines = []
     mem = {}
@@ -463,8 +445,7 @@ def main(argv=None) -> int:
         ts = single_target(env_id)
         targets.append(
             f"| {env_id} | {'yes' if single >= ts else 'NO'} ({single:.3f} vs {ts}) | {'yes' if vector >= t else 'NO'} ({vector:.3f} vs {t}) | "
-            f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | "
-            f"{'yes' if scaling[env_id] >= 1.6 else 'NO'} ({scaling[env_id]:.2f}×) | {memory_cell} |"
+            f"{'yes' if vs_sync[env_id] >= 20 else 'NO'} ({vs_sync[env_id]:.0f}×) | {memory_cell} |"
         )
     physics = {env_id: physics_rates(env_id) for env_id in args.ids}
     physics_lines = [
@@ -526,10 +507,7 @@ def main(argv=None) -> int:
         "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
         "",
         f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
-        "single envs and the vector columns on one thread (`num_threads=1`); the threads column with "
-        f"the default `num_threads=None`: every core ({cores}), blocks of at least "
-        f"{threads.MIN_ROWS_PER_THREAD} rows (mech_envs.threads).  What the threads do not share "
-        "(the resets' per-row draws, the step's info) bounds their gain.",
+        "one core (no threads).",
         "",
         "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
         "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).",
