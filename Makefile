@@ -60,6 +60,7 @@ demo: $(STAMP)
 
 bench: $(STAMP)  # the soak: 10^8 steps per id (a few minutes), exit 1 if the memory grows
 	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/thread_scaling.py
 	$(PY) benchmarks/variation.py
 	$(PY) benchmarks/soak.py
 

@@ -369,8 +369,10 @@ def main(argv=None) -> int:
     def measure(env_id, kind, n):
         if kind == "single":
             return time_single(env_id, args.seconds)
-        if kind == "vector":
-            return time_vector(env_id, n, args.seconds)
+        if kind == "vector":  # ours on one thread (benchmarks/thread_scaling.py: every core)
+            if env_id == ANCHOR:
+                return time_vector(env_id, n, args.seconds)
+            return time_vector(env_id, n, args.seconds, num_threads=1)
         return time_vector(env_id, n, args.seconds, mode="sync", min_steps=2)
 
     for env_id in args.ids:  # warm-up: compile/load kernels, import everything
@@ -507,7 +509,7 @@ def main(argv=None) -> int:
         "cores, which is why the anchors are timed in every round, interleaved, and the ratios are medians of per-round ratios.",
         "",
         f"Fast path: {'numba kernels (mech_envs.fast)' if fast.ENABLED else 'off: the reference numpy path'}; "
-        "one core (no threads).",
+        "one core (`num_threads=1`; on every core: the thread-scaling section below).",
         "",
         "Steps/s (env-steps/s for vector envs); ratio = ours / CartPole-v1's same configuration "
         "(single: `gym.make`; vector: its `vector_entry_point`; sync: `SyncVectorEnv`).",
