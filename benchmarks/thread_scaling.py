@@ -22,9 +22,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from throughput import USER_SYSTEMS, machine, time_vector  # noqa: E402
+
 import mech_envs  # noqa: E402
 from mech_envs import threads  # noqa: E402
-from throughput import USER_SYSTEMS, machine, time_vector  # noqa: E402
 
 BEGIN, END = "<!-- thread_scaling.py begins -->", "<!-- thread_scaling.py ends -->"
 TARGET = 1.6
