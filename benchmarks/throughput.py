@@ -131,12 +131,19 @@ def time_vector(
             return num_envs * steps / elapsed
 
 
+# VmHWM (this process's peak RSS, in KiB), not getrusage's ru_maxrss: Linux carries ru_maxrss over
+# from the parent at fork and keeps it over exec, so a child of a large benchmark process reported
+# the parent's size (980 MiB for every id, imports "alone" included, in a run of 2026-12-24)
 MEMORY_SCRIPT = """
-import importlib, resource, sys, time
+import importlib, sys, time
 import gymnasium as gym, numpy as np, mech_envs
+def peak():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
 if len(sys.argv) > 3:  # a user's system: the module that registers it
     importlib.import_module(sys.argv[3])
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak()
 envs = gym.make_vec(sys.argv[1], num_envs=int(sys.argv[2]))
 envs.reset(seed=0)
 envs.action_space.seed(0)
@@ -144,7 +151,7 @@ start = time.perf_counter()
 for _ in range(5):
     envs.step(envs.action_space.sample())
 rate = 5 * int(sys.argv[2]) / (time.perf_counter() - start)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, before, rate)
+print(peak(), before, rate)
 """
 
 
