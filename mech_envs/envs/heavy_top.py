@@ -7,6 +7,7 @@ frame); this module holds the task, written once (:mod:`mech_envs.envs.task`).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -272,11 +273,11 @@ class HeavyTopEnv(MechEnv):
         # I1 ≠ I2: another record of invariants (no conserved spin w3), so a layout of its own
         inertia = arguments.get("inertia", cls.arguments[0].default)
         try:
-            if np.iscomplexobj(inertia):  # casting would only warn: let the check refuse it
-                raise TypeError
-            i1, i2 = (float(i) for i in np.asarray(inertia, dtype=np.float64)[:2])
-        except (TypeError, ValueError, IndexError):  # the constructor's check says what is wrong
-            return cls
+            with warnings.catch_warnings():  # a complex part (in an object array too) only warns
+                warnings.simplefilter("error", np.exceptions.ComplexWarning)
+                i1, i2 = (float(i) for i in np.asarray(inertia, dtype=np.float64)[:2])
+        except (TypeError, ValueError, IndexError, np.exceptions.ComplexWarning):
+            return cls  # the constructor's check says what is wrong
         symmetric = bool(np.isclose(i1, i2, rtol=1e-12, atol=0.0))
         return cls if symmetric else AsymmetricHeavyTopEnv
 
@@ -286,6 +287,16 @@ class HeavyTopEnv(MechEnv):
         by a vector env whose rows draw their own masses (mech_envs.variation: arrays of rows)."""
         i1, i2, i3 = np.asarray(a["inertia"], dtype=np.float64).T
         mgr = gravity_torque(a["mass"], a["gravity"], a["com_distance"])
+        with np.errstate(divide="ignore", over="ignore"):
+            rate_scale = mgr / (i3 * a["spin_rate"])
+        if not np.all(
+            np.isfinite(rate_scale)
+        ):  # extreme but valid numbers, e.g. I3 spin_rate underflowing
+            raise ValueError(
+                "the top's rate scale M g R / (I3 spin_rate) is not a finite number for mass "
+                f"{a['mass']!r}, gravity {a['gravity']!r}, com_distance {a['com_distance']!r}, "
+                f"inertia {a['inertia']!r} and spin_rate {a['spin_rate']!r}"
+            )
         return {
             "i1": i1,
             "i2": i2,
@@ -294,7 +305,7 @@ class HeavyTopEnv(MechEnv):
             * (i1 + i2),  # I1 of the precession (an asymmetric top's mean)
             "mgR": mgr,
             "max_torque": 0.2 * mgr if a["max_torque"] is None else a["max_torque"],
-            "rate_scale": mgr / (i3 * a["spin_rate"]),
+            "rate_scale": rate_scale,
         }
 
     @property
