@@ -177,12 +177,9 @@ def main(argv=None) -> int:
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
     if args.markdown:
-        old = args.markdown.read_text() if args.markdown.exists() else ""
-        if BEGIN in old and END in old:
-            new = old[: old.index(BEGIN)] + text + old[old.index(END) + len(END) :]
-        else:
-            new = old.rstrip("\n") + "\n\n" + text + "\n"
-        args.markdown.write_text(new)
+        from throughput import replace_section
+
+        replace_section(args.markdown, BEGIN, END, text)
     flat = all(summary(r)["growth"] < args.tolerance_mib for r in results)
     return 0 if flat else 1
 

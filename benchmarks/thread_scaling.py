@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from throughput import USER_SYSTEMS, machine, time_vector  # noqa: E402
+from throughput import USER_SYSTEMS, machine, replace_section, time_vector  # noqa: E402
 
 import mech_envs  # noqa: E402
 from mech_envs import threads  # noqa: E402
@@ -92,12 +92,7 @@ def main(argv=None) -> int:
     text = "\n".join(lines)
     print(text)
     if args.markdown:
-        old = args.markdown.read_text() if args.markdown.exists() else ""
-        if BEGIN in old and END in old:
-            new = old[: old.index(BEGIN)] + text + old[old.index(END) + len(END) :]
-        else:
-            new = old.rstrip("\n") + "\n\n" + text + "\n"
-        args.markdown.write_text(new)
+        replace_section(args.markdown, BEGIN, END, text)
         print(f"\nwrote {args.markdown}")
     return 0
 

@@ -71,6 +71,18 @@ def single_target(env_id: str) -> float:
     return next((v for k, v in SINGLE_TARGET.items() if k in env_id), SINGLE_TARGET_DEFAULT)
 
 
+def replace_section(path: Path, begin: str, end: str, text: str) -> None:
+    """Put ``text`` (which starts with ``begin`` and ends with ``end``) in place of the file's
+    section between those markers, or at its end where it has none: how the benchmarks that own a
+    section of BENCHMARKS.md (variation, thread scaling, soak) write it."""
+    old = path.read_text() if path.exists() else ""
+    if begin in old and end in old:
+        new = old[: old.index(begin)] + text + old[old.index(end) + len(end) :]
+    else:
+        new = old.rstrip("\n") + "\n\n" + text + "\n"
+    path.write_text(new)
+
+
 def machine() -> str:
     model = "unknown CPU"
     try:

@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import gymnasium as gym  # noqa: E402
-from throughput import ANCHOR, machine, time_vector  # noqa: E402
+from throughput import ANCHOR, machine, replace_section, time_vector  # noqa: E402
 
 import mech_envs  # noqa: E402
 
@@ -113,12 +113,7 @@ def main(argv=None) -> int:
     text = report(result, args.repeats, args.seconds, (start_load, os.getloadavg()[0]))
     print(text)
     if args.markdown:
-        old = args.markdown.read_text() if args.markdown.exists() else ""
-        if BEGIN in old and END in old:
-            new = old[: old.index(BEGIN)] + text + old[old.index(END) + len(END) :]
-        else:
-            new = old.rstrip("\n") + "\n\n" + text + "\n"
-        args.markdown.write_text(new)
+        replace_section(args.markdown, BEGIN, END, text)
     return 0
 
 
