@@ -449,6 +449,7 @@ def test_substeps_beyond_what_the_record_holds_are_refused():
         ("mech_envs/KeplerTransfer-v0", "gamma", 1e300),
         ("mech_envs/ThreeBodyStationKeeping-v0", "gravitational_constant", 1e300),
         ("mech_envs/ThreeBodyTransfer-v0", "shaping_scale", 1.7976931348623157e308),
+        ("mech_envs/KeplerRendezvous-v0", "specific_impulse_s", 1.833136835578221e307),
     ],
 )
 def test_arguments_the_task_cannot_run_at_are_refused(env_id, name, value):

@@ -337,10 +337,24 @@ class KeplerRendezvousEnv(ThrustTask):
         start = np.asarray(a["start_state"], dtype=np.float64).T
         target = np.asarray(a["target_state"], dtype=np.float64).T
         error = np.asarray(a["launch_error"], dtype=np.float64).T
+        with np.errstate(divide="ignore", over="ignore"):
+            max_thrust = a["max_thrust_n"] / (a["initial_mass_kg"] * ACCELERATION_UNIT_M_S2)
+            exhaust_speed = a["specific_impulse_s"] * G0_M_S2 / (1000.0 * VELOCITY_UNIT_KM_S)
+        # extreme but valid arguments can overflow in the task's units: say which arguments
+        if not np.all(np.isfinite(max_thrust)):
+            raise ValueError(
+                f"the thrust bound max_thrust_n / initial_mass_kg is not a finite number for "
+                f"max_thrust_n {a['max_thrust_n']!r} and initial_mass_kg {a['initial_mass_kg']!r}"
+            )
+        if not np.all(np.isfinite(exhaust_speed)):
+            raise ValueError(
+                "the exhaust speed specific_impulse_s · g0 is not a finite number for "
+                f"specific_impulse_s {a['specific_impulse_s']!r}"
+            )
         out = {
             "mu": 1.0,
-            "max_thrust": a["max_thrust_n"] / (a["initial_mass_kg"] * ACCELERATION_UNIT_M_S2),
-            "exhaust_speed": a["specific_impulse_s"] * G0_M_S2 / (1000.0 * VELOCITY_UNIT_KM_S),
+            "max_thrust": max_thrust,
+            "exhaust_speed": exhaust_speed,
             "time_of_flight": a["dt"] * a["segments"],
             "target_distance": np.sqrt(target[0] ** 2 + target[1] ** 2 + target[2] ** 2),
             "target_speed": np.sqrt(target[3] ** 2 + target[4] ** 2 + target[5] ** 2),
