@@ -93,3 +93,37 @@ def test_a_rung_trains_with_its_tasks_entry():
         task = hyperparams.load(algo, "mech_envs/SlidingWedge-v0")
         for rung in ("mech_envs/SlidingWedge-Randomized-v0", "mech_envs/SlidingWedge-Noisy-v0"):
             assert hyperparams.load(algo, rung) == task
+
+
+def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monkeypatch):
+    import argparse
+    import json
+
+    import training.jobs
+
+    earlier = fake_results([200.0, 250.0, 300.0])  # PPO's runs and the rung's reference
+    (tmp_path / "protocol.json").write_text(
+        json.dumps({"run": "This run: 42 Ray jobs of PPO.", "results": earlier})
+    )
+    sac_runs = [{**run, "algo": "sac", "commit": "def5678"} for run in earlier[:2]]
+
+    def dispatch(jobs, address, num_cpus):
+        assert [job[0] for job in jobs] == [protocol.train_rung] * 2 + [protocol.reference_rung]
+        return [*sac_runs, earlier[-1]]
+
+    monkeypatch.setattr(training.jobs, "dispatch", dispatch)
+    monkeypatch.setattr(protocol, "FIGURE", tmp_path / "protocol.png")
+    args = argparse.Namespace(
+        tasks=["IntermediateAxis"], rungs=[RUNG], budget=1000, algo="sac", seeds=[0, 1],
+        out=tmp_path, episodes=2, address=None, num_cpus=1, merge=True,
+        results=tmp_path / "RESULTS.md",
+    )  # fmt: skip
+    protocol.run_protocol(args)
+    record = json.loads((tmp_path / "protocol.json").read_text())
+    algos = [r.get("algo") for r in record["results"]]
+    assert algos.count("ppo") == 3 and algos.count("sac") == 2 and algos.count(None) == 1
+    assert "1 other (rung, algorithm) pair(s) are kept" in record["run"]
+    assert "commit abc1234). Earlier: 42 Ray jobs of PPO." in record["run"]
+    text = (tmp_path / "RESULTS.md").read_text()
+    assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
+    assert "| mech_envs/IntermediateAxis-v0 | SAC | 1000 | 2 |" in text

@@ -313,18 +313,28 @@ def run_protocol(args) -> None:
     results = dispatch(jobs, args.address, args.num_cpus)
     wall, load_end = time.time() - start, os.getloadavg()
     path = args.out / "protocol.json"
+    kept, earlier = [], ""
     if args.merge and path.exists():  # keep other algorithms' and tasks' rows
-        previous = json.loads(path.read_text())["results"]
+        record = json.loads(path.read_text())
+        previous, earlier = record["results"], record["run"].removeprefix("This run: ")
         fresh = {(r["env"], r.get("algo"), r.get("reference", False)) for r in results}
-        results += [
+        kept = [
             r for r in previous if (r["env"], r.get("algo"), r.get("reference", False)) not in fresh
         ]
+        results += kept
     summary = aggregate(results)
     run = (
         f"This run: {len(jobs)} Ray jobs ({len(rungs)} rungs x {len(seeds)} seeds of {args.algo.upper()} "
         f"at {budget} steps, and the rungs' references) in {wall:.0f} s wall on "
         f"{args.num_cpus or os.cpu_count()} CPUs, load average {load[0]:.2f} at the start and {load_end[0]:.2f} at the end."
     )
+    kept_runs = sorted({(r["env"], r["algo"]) for r in kept if not r.get("reference")})
+    if kept_runs:
+        commits = sorted({r["commit"] for r in kept if not r.get("reference")})
+        run += (
+            f" The runs of {len(kept_runs)} other (rung, algorithm) pair(s) are kept from earlier"
+            f" runs (--merge; commit {', '.join(commits)}). Earlier: {earlier}"
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     path.write_text(
         json.dumps(
