@@ -107,21 +107,24 @@ def test_ppo_trains_resumes_and_evaluates(tmp_path):
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_algorithms_train(tmp_path, algo):
+    """The repository's entry, with updates from the 64th step (its own start after thousands)."""
+    import yaml
+    from stable_baselines3 import SAC, TD3
+
+    env_id = "mech_envs/NutationDamping-v0"
+    conf = tmp_path / f"{algo}.yml"
+    entry = {**hyperparams.load(algo, env_id), "learning_starts": 64, "n_envs": 4}
+    conf.write_text(yaml.safe_dump({env_id: entry}))
     out = tmp_path / algo
     train.main(
-        [
-            "--env",
-            "mech_envs/NutationDamping-v0",
-            "--algo",
-            algo,
-            "--timesteps",
-            "300",
-            "--out",
-            str(out),
-            "--no-progress",
-        ]
+        ["--env", env_id, "--algo", algo, "--timesteps", "300", "--conf-file", str(conf)]
+        + ["--out", str(out), "--no-progress"]
     )
     assert json.loads((out / "run.json").read_text())["timesteps"] == 300
+    model = {"sac": SAC, "td3": TD3}[algo].load(out / "model.zip", device="cpu")
+    assert model._n_updates > 0
+    if algo == "td3":  # the entry's Gaussian exploration noise reached the model
+        assert model.action_noise is not None
 
 
 def test_evaluate_takes_several_baselines_and_refuses_a_missing_run(tmp_path, capsys):
@@ -235,6 +238,20 @@ def test_policy_kwargs_are_parsed_not_evaluated():
         hyperparams.parse_policy_kwargs("__import__('os').system('true')")
     schedule = hyperparams.to_model_kwargs({"learning_rate": "lin_1e-3"})["learning_rate"]
     assert schedule(1.0) == pytest.approx(1e-3) and schedule(0.5) == pytest.approx(5e-4)
+
+
+def test_off_policy_noise_is_read_in_rl_zoo3s_keys():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    entry = {"noise_type": "normal", "noise_std": 0.2, "learning_rate": 1e-3}
+    noise = hyperparams.action_noise(entry, 3)
+    assert isinstance(noise, NormalActionNoise) and noise().shape == (3,)
+    assert "noise_type" not in hyperparams.to_model_kwargs(entry)
+    assert hyperparams.action_noise({}, 3) is None
+    with pytest.raises(ValueError, match="noise_type"):
+        hyperparams.action_noise({"noise_type": "pink"}, 3)
+    with pytest.raises(ValueError, match="noise_std"):
+        hyperparams.action_noise({"noise_type": "normal", "noise_std": 0}, 3)
 
 
 def test_every_registered_id_has_hyperparameters():
@@ -568,3 +585,23 @@ def test_trajectory_plots_name_the_observation_and_a_best_run_has_its_parents_cu
     (parent / "best" / "run.json").write_text(json.dumps({"best_of": str(parent)}))
     steps, returns = evaluate.learning_curve(parent / "best")
     assert steps.tolist() == [10, 30] and returns.tolist() == [1.5, 2.5]
+
+
+def test_results_table_has_a_row_per_env_and_algorithm():
+    def row(algo, seed, ret):
+        stats = {"return_mean": ret, "success_rate": 1.0}
+        policies = ("trained", "classical", "zero", "random")
+        return {
+            "env": ENV,
+            "algo": algo,
+            "seed": seed,
+            "timesteps": 1000,
+            "wall_s": 1.0,
+            "commit": "abc",
+            "results": {policy: dict(stats) for policy in policies},
+        }
+
+    rows = [row("ppo", 0, 1.0), row("sac", 0, 5.0), row("ppo", 1, 3.0)]
+    lines = benchmark.table(rows).splitlines()[2:]
+    assert [line.split(" | ")[1] for line in lines] == ["PPO", "SAC"]
+    assert "2.00 ± 1.00" in lines[0] and "5.00 ± 0.00" in lines[1]

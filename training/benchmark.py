@@ -130,14 +130,15 @@ def figure_cell(rows: list[dict]) -> str:
 
 
 def table(results: list[dict]) -> str:
-    """The Markdown results table: one row per env, seeds aggregated."""
+    """The Markdown results table: one row per env and algorithm, seeds aggregated."""
     lines = [
         "| env | algo | budget (steps) | seeds | trained return | success | classical return | success | zero return | random return | Δv or final mass, trained / classical | wall per seed (s) | wall to solve per seed (s) | commit |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for env_id in dict.fromkeys(r["env"] for r in results):
-        rows = sorted((r for r in results if r["env"] == env_id), key=lambda r: r["seed"])
-        algo = rows[0]["algo"]
+    for env_id, algo in dict.fromkeys((r["env"], r["algo"]) for r in results):
+        rows = sorted(
+            (r for r in results if (r["env"], r["algo"]) == (env_id, algo)), key=lambda r: r["seed"]
+        )
 
         def stat(policy, key, rows=rows):
             return np.array([r["results"][policy][key] for r in rows])
@@ -344,10 +345,12 @@ def main(argv=None) -> None:
         r["solve_every"], r["solve_episodes"] = args.solve_every, args.solve_episodes
     kept = []
     if args.merge and args.record.exists():
-        kept = [r for r in json.loads(args.record.read_text()) if r["env"] not in set(args.envs)]
+        ran = {(env_id, args.algo) for env_id in args.envs}
+        kept = [r for r in json.loads(args.record.read_text()) if (r["env"], r["algo"]) not in ran]
         results += kept
     order = {env_id: i for i, env_id in enumerate(mech_envs.ENV_IDS)}
-    results.sort(key=lambda r: (order.get(r["env"], len(order)), r["seed"]))
+    algos = {algo: i for i, algo in enumerate(("ppo", "sac", "td3"))}
+    results.sort(key=lambda r: (order.get(r["env"], len(order)), algos[r["algo"]], r["seed"]))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2))
     args.record.parent.mkdir(parents=True, exist_ok=True)
@@ -358,8 +361,8 @@ def main(argv=None) -> None:
         + ("" if args.address else f" on {cpus} local CPUs")
         + f", load average {load[0]:.2f} at the start and {load_end[0]:.2f} at the end."
         + (
-            f" The rows of {len({r['env'] for r in kept})} other env(s) are kept from earlier"
-            " runs (--merge; their commit column says which)."
+            f" The rows of {len({(r['env'], r['algo']) for r in kept})} other env and algorithm"
+            " pair(s) are kept from earlier runs (--merge; their commit column says which)."
             if kept
             else ""
         )

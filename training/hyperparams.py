@@ -13,6 +13,7 @@ import importlib
 import pathlib
 from typing import Any
 
+import numpy as np
 import yaml
 
 HYPERPARAMS_DIR = pathlib.Path(__file__).parent / "hyperparams"
@@ -26,6 +27,8 @@ ZOO_ONLY_KEYS = (
     "callback",
     "vec_env_wrapper",
     "normalize_kwargs",
+    "noise_type",
+    "noise_std",
 )
 
 
@@ -99,6 +102,24 @@ def to_model_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     return kwargs
+
+
+def action_noise(hp: dict[str, Any], n_actions: int):
+    """The exploration noise of an off-policy entry, rl-zoo3's ``noise_type`` ("normal" or
+    "ornstein-uhlenbeck") and ``noise_std`` (in the action's units, the same for every component);
+    None when the entry has none."""
+    kind = hp.get("noise_type")
+    if kind is None:
+        return None
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    noises = {"normal": NormalActionNoise, "ornstein-uhlenbeck": OrnsteinUhlenbeckActionNoise}
+    if kind not in noises:
+        raise ValueError(f"noise_type must be one of {sorted(noises)}, got {kind!r}")
+    std = float(hp.get("noise_std", 0.1))
+    if not std > 0:
+        raise ValueError(f"noise_std must be > 0, got {std}")
+    return noises[kind](mean=np.zeros(n_actions), sigma=std * np.ones(n_actions))
 
 
 def callbacks(hp: dict[str, Any]) -> list:

@@ -40,6 +40,7 @@ import argparse
 import ast
 import importlib
 import json
+import math
 import os
 import pathlib
 import shutil
@@ -188,6 +189,9 @@ def new_model(cls, hp: dict, venv, seed: int, **kwargs):
     norm = hyperparams.normalize_kwargs(hp)
     if norm is not None:
         venv = VecNormalize(venv, gamma=hp.get("gamma", 0.99), **norm)
+    noise = hyperparams.action_noise(hp, int(math.prod(venv.action_space.shape)))
+    if noise is not None:
+        kwargs = {"action_noise": noise, **kwargs}
     return cls(
         hp.get("policy", "MlpPolicy"), venv, seed=seed, **kwargs, **hyperparams.to_model_kwargs(hp)
     )
