@@ -102,9 +102,9 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     import training.jobs
 
     earlier = fake_results([200.0, 250.0, 300.0])  # PPO's runs and the rung's reference
-    (tmp_path / "protocol.json").write_text(
-        json.dumps({"run": "This run: 42 Ray jobs of PPO.", "results": earlier})
-    )
+    record_path = tmp_path / "benchmarks" / "protocol.json"  # the repository's record
+    record_path.parent.mkdir()
+    record_path.write_text(json.dumps({"run": "This run: 42 Ray jobs of PPO.", "results": earlier}))
     sac_runs = [{**run, "algo": "sac", "commit": "def5678"} for run in earlier[:2]]
 
     def dispatch(jobs, address, num_cpus):
@@ -115,11 +115,12 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     monkeypatch.setattr(protocol, "FIGURE", tmp_path / "protocol.png")
     args = argparse.Namespace(
         tasks=["IntermediateAxis"], rungs=[RUNG], budget=1000, algo="sac", seeds=[0, 1],
-        out=tmp_path, episodes=2, address=None, num_cpus=1, merge=True,
-        results=tmp_path / "RESULTS.md",
+        out=tmp_path / "out", episodes=2, address=None, num_cpus=1, merge=True,
+        results=tmp_path / "RESULTS.md", record=record_path,
     )  # fmt: skip
     protocol.run_protocol(args)
-    record = json.loads((tmp_path / "protocol.json").read_text())
+    record = json.loads(record_path.read_text())
+    assert json.loads((tmp_path / "out" / "protocol.json").read_text()) == record
     algos = [r.get("algo") for r in record["results"]]
     assert algos.count("ppo") == 3 and algos.count("sac") == 2 and algos.count(None) == 1
     assert "1 other (rung, algorithm) pair(s) are kept" in record["run"]

@@ -271,8 +271,9 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--record",
         type=pathlib.Path,
-        default=pathlib.Path("benchmarks/results.json"),
-        help="the rows behind RESULTS.md, kept in the repository (--merge reads them back)",
+        default=None,
+        help="the rows behind RESULTS.md, kept in the repository (--merge reads them back; default:"
+        " benchmarks/results.json, --protocol: benchmarks/protocol.json)",
     )
     parser.add_argument("--update-readme", action="store_true")
     parser.add_argument(
@@ -306,9 +307,11 @@ def main(argv=None) -> None:
 
         if args.out == pathlib.Path("runs/benchmark"):
             args.out = pathlib.Path("runs/protocol")
+        args.record = args.record or pathlib.Path("benchmarks/protocol.json")
         args.episodes = args.episodes or ladders.EPISODES
         return run_protocol(args)
     args.seeds = [0, 1, 2] if args.seeds is None else args.seeds
+    args.record = args.record or pathlib.Path("benchmarks/results.json")
     args.episodes = args.episodes or 20
 
     budgets = {}

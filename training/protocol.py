@@ -14,9 +14,11 @@ seeded episodes, and every return is normalised between them (``mech_envs.ladder
 The aggregates are Agarwal et al. (2021)'s, computed by their library ``rliable``: the interquartile
 mean (IQM) of the runs' scores with 95 % stratified-bootstrap confidence intervals, per rung and per
 rung level across the tasks, and performance profiles (the fraction of runs above each score).
-Results go to ``<out>/protocol.json`` (budgets, seeds, commits, wall time per job) and RESULTS.md
-between its protocol markers, the figure to docs/_static/protocol.png; nothing is typed by hand
-(``python -m training.protocol --report <out>/protocol.json`` writes both again from the record).  Jobs are Ray
+Results go to ``<out>/protocol.json`` and to the record kept in the repository,
+benchmarks/protocol.json (budgets, seeds, commits, wall time per job; ``--merge`` reads the record
+back and keeps the runs of the rungs and algorithms not run now), RESULTS.md between its protocol
+markers, the figure to docs/_static/protocol.png; nothing is typed by hand
+(``python -m training.protocol --report benchmarks/protocol.json`` writes both again from the record).  Jobs are Ray
 jobs (one CPU, one torch thread each), the longest first; ``--address`` sends them to a cluster.
 """
 
@@ -312,10 +314,9 @@ def run_protocol(args) -> None:
     start, load = time.time(), os.getloadavg()
     results = dispatch(jobs, args.address, args.num_cpus)
     wall, load_end = time.time() - start, os.getloadavg()
-    path = args.out / "protocol.json"
     kept, earlier = [], ""
-    if args.merge and path.exists():  # keep other algorithms' and tasks' rows
-        record = json.loads(path.read_text())
+    if args.merge and args.record.exists():  # keep other algorithms' and tasks' rows
+        record = json.loads(args.record.read_text())
         previous, earlier = record["results"], record["run"].removeprefix("This run: ")
         fresh = {(r["env"], r.get("algo"), r.get("reference", False)) for r in results}
         kept = [
@@ -335,21 +336,21 @@ def run_protocol(args) -> None:
             f" The runs of {len(kept_runs)} other (rung, algorithm) pair(s) are kept from earlier"
             f" runs (--merge; commit {', '.join(commits)}). Earlier: {earlier}"
         )
-    args.out.mkdir(parents=True, exist_ok=True)
-    path.write_text(
-        json.dumps(
-            {
-                "budget": budget,
-                "seeds": seeds,
-                "episodes": args.episodes,
-                "run": run,
-                "summary": summary,
-                "results": results,
-            },
-            indent=1,
-        )
+    text = json.dumps(
+        {
+            "budget": budget,
+            "seeds": seeds,
+            "episodes": args.episodes,
+            "run": run,
+            "summary": summary,
+            "results": results,
+        },
+        indent=1,
     )
-    write_report(path, args.results)
+    for path in (args.out / "protocol.json", args.record):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    write_report(args.record, args.results)
 
 
 def write_report(protocol_json: pathlib.Path, results_md: pathlib.Path) -> None:
@@ -368,7 +369,7 @@ FIGURE = pathlib.Path(__file__).resolve().parents[1] / "docs" / "_static" / "pro
 
 
 def main(argv=None) -> None:
-    """``python -m training.protocol --report runs/protocol/protocol.json``: the report again."""
+    """``python -m training.protocol --report benchmarks/protocol.json``: the report again."""
     import argparse
 
     parser = argparse.ArgumentParser(description=main.__doc__)
