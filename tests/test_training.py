@@ -258,7 +258,8 @@ def test_every_registered_id_has_hyperparameters():
     import mech_envs
 
     for env_id in mech_envs.ENV_IDS:
-        for algo in ("ppo", "sac", "td3"):
+        for algo in hyperparams.ALGOS:  # each has its file
+            assert (hyperparams.HYPERPARAMS_DIR / f"{algo}.yml").exists()
             assert hyperparams.load(algo, env_id)["policy"] == "MlpPolicy"
 
 

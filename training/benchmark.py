@@ -216,7 +216,7 @@ def main(argv=None) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--envs", nargs="*", default=list(mech_envs.ENV_IDS))
-    parser.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"))
+    parser.add_argument("--algo", default="ppo", choices=hyperparams.ALGOS)
     parser.add_argument(
         "--seeds",
         nargs="*",
@@ -352,7 +352,7 @@ def main(argv=None) -> None:
         kept = [r for r in json.loads(args.record.read_text()) if (r["env"], r["algo"]) not in ran]
         results += kept
     order = {env_id: i for i, env_id in enumerate(mech_envs.ENV_IDS)}
-    algos = {algo: i for i, algo in enumerate(("ppo", "sac", "td3"))}
+    algos = {algo: i for i, algo in enumerate(hyperparams.ALGOS)}
     results.sort(key=lambda r: (order.get(r["env"], len(order)), algos[r["algo"]], r["seed"]))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=2))

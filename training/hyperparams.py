@@ -17,6 +17,8 @@ import numpy as np
 import yaml
 
 HYPERPARAMS_DIR = pathlib.Path(__file__).parent / "hyperparams"
+#: the SB3 algorithms with an entry file ``hyperparams/<algo>.yml``, in the order tables list them
+ALGOS = ("ppo", "sac", "td3")
 ZOO_ONLY_KEYS = (
     "n_timesteps",
     "n_envs",

@@ -58,8 +58,6 @@ from training.arguments import nonnegative_int, positive_float, positive_int
 from training.envs import VEC_ENVS, make_vec_env
 from training.solve import SolveClock, classical_controller_of
 
-ALGOS = ("ppo", "sac", "td3")
-
 
 def algo_class(name: str):
     import stable_baselines3 as sb3
@@ -537,7 +535,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--env", default="mech_envs/IntermediateAxis-v0")
-    parser.add_argument("--algo", choices=ALGOS, default="ppo")
+    parser.add_argument("--algo", choices=hyperparams.ALGOS, default="ppo")
     parser.add_argument(
         "--timesteps",
         type=positive_int,
