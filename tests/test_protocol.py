@@ -68,12 +68,13 @@ def test_the_section_is_written_in_place_and_kept_by_the_plain_results(tmp_path)
     summary = protocol.aggregate(results)
     path = tmp_path / "RESULTS.md"
     path.write_text("# Results\n\nbefore\n")
-    section = protocol.report(summary, results, "This run: a test.")
+    section = protocol.report(summary, results, ["a test run.", "an earlier run."])
     protocol.write_section(path, section)
     protocol.write_section(path, section)  # a second run replaces, not appends
     text = path.read_text()
     assert text.count(protocol.START) == 1 and "before" in text
     assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
+    assert "newest first:\n\n- a test run.\n- an earlier run.\n" in text
     assert protocol.kept_section(path) == section
     from training.benchmark import write_results
 
@@ -104,7 +105,7 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     earlier = fake_results([200.0, 250.0, 300.0])  # PPO's runs and the rung's reference
     record_path = tmp_path / "benchmarks" / "protocol.json"  # the repository's record
     record_path.parent.mkdir()
-    record_path.write_text(json.dumps({"run": "This run: 42 Ray jobs of PPO.", "results": earlier}))
+    record_path.write_text(json.dumps({"runs": ["42 Ray jobs of PPO."], "results": earlier}))
     sac_runs = [{**run, "algo": "sac", "commit": "def5678"} for run in earlier[:2]]
 
     def dispatch(jobs, address, num_cpus):
@@ -123,8 +124,28 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     assert json.loads((tmp_path / "out" / "protocol.json").read_text()) == record
     algos = [r.get("algo") for r in record["results"]]
     assert algos.count("ppo") == 3 and algos.count("sac") == 2 and algos.count(None) == 1
-    assert "1 other (rung, algorithm) pair(s) are kept" in record["run"]
-    assert "commit abc1234). Earlier: 42 Ray jobs of PPO." in record["run"]
+    newest, older = record["runs"]
+    assert "seeds of SAC" in newest and "commit def5678." in newest
+    assert "kept the runs of 1 other (rung, algorithm) pair(s)" in newest
+    assert older == "42 Ray jobs of PPO."
     text = (tmp_path / "RESULTS.md").read_text()
     assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
     assert "| mech_envs/IntermediateAxis-v0 | SAC | 1000 | 2 |" in text
+
+
+def test_algorithms_are_compared_on_the_rungs_they_all_ran():
+    other = "mech_envs/HeavyTop-v0"
+    ppo = fake_results([200.0, 250.0, 300.0])
+    ppo += [{**r, "env": other} for r in fake_results([100.0, 100.0, 100.0])]  # PPO only
+    sac = [
+        {**r, "algo": "sac"} for r in fake_results([300.0, 300.0, 300.0]) if not r.get("reference")
+    ]
+    summary = protocol.aggregate(ppo + sac)
+    assert summary["ppo"]["levels"][0]["tasks"] == 2
+    shared = summary["ppo"]["shared_levels"][0]
+    assert shared["tasks"] == 1
+    np.testing.assert_allclose(shared["iqm"], summary["ppo"]["rungs"][RUNG]["iqm"])
+    assert summary["sac"]["shared_levels"][0]["tasks"] == 1
+    text = protocol.table(summary)
+    assert "| PPO | -v0 | 2 | 0.31 [" in text and "] | 1 | 0.75 [" in text
+    assert protocol.aggregate(ppo)["ppo"]["shared_levels"] == {}  # one algorithm: nothing to share

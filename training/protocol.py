@@ -128,8 +128,9 @@ def iqm_with_interval(scores: np.ndarray, seed: int = 0) -> tuple[float, float, 
 
 
 def aggregate(results: list[dict]) -> dict:
-    """Per algorithm: per rung (scores of its seeds on both splits, IQM and CI on test, success)
-    and per rung level across the tasks (IQM and CI of the (seeds, tasks) matrix)."""
+    """Per algorithm: per rung (scores of its seeds on both splits, IQM and CI on test, success),
+    per rung level across the tasks it ran (IQM and CI of the (seeds, tasks) matrix), and, where
+    several algorithms ran, the same over the rungs every one of them ran (``shared_levels``)."""
     references = {r["env"]: r for r in results if r.get("reference")}
     runs = [r for r in results if not r.get("reference")]
     out = {}
@@ -157,25 +158,34 @@ def aggregate(results: list[dict]) -> dict:
                 "zero_return": float(np.mean(reference["test"]["zero"]["returns"])),
                 "wall_s": float(np.mean([r["wall_s"] for r in mine])),
             }
-        levels = {}
-        for level in range(max(len(ladder) for ladder in mech_envs.LADDERS.values())):
-            columns = [
-                rungs[ladder[level]]["test_scores"]
-                for ladder in mech_envs.LADDERS.values()
-                if level < len(ladder) and ladder[level] in rungs
-            ]
-            if columns and len({len(c) for c in columns}) == 1:
-                matrix = np.array(columns).T  # (seeds, tasks)
-                iqm, low, high = iqm_with_interval(matrix)
-                levels[level] = {"tasks": len(columns), "iqm": iqm, "ci": [low, high]}
-        out[algo] = {"rungs": rungs, "levels": levels}
+        out[algo] = {"rungs": rungs, "levels": levels_of(rungs, set(rungs))}
+    # algorithms compare on the rungs they all ran: another task set is another benchmark
+    shared = set.intersection(*(set(v["rungs"]) for v in out.values())) if out else set()
+    for result in out.values():
+        result["shared_levels"] = levels_of(result["rungs"], shared) if len(out) > 1 else {}
     return out
+
+
+def levels_of(rungs: dict, allowed: set) -> dict:
+    """Per rung level, the IQM and CI of the (seeds, tasks) matrix of the ``allowed`` rungs."""
+    levels = {}
+    for level in range(max(len(ladder) for ladder in mech_envs.LADDERS.values())):
+        columns = [
+            rungs[ladder[level]]["test_scores"]
+            for ladder in mech_envs.LADDERS.values()
+            if level < len(ladder) and ladder[level] in allowed
+        ]
+        if columns and len({len(c) for c in columns}) == 1:
+            matrix = np.array(columns).T  # (seeds, tasks)
+            iqm, low, high = iqm_with_interval(matrix)
+            levels[level] = {"tasks": len(columns), "iqm": iqm, "ci": [low, high]}
+    return levels
 
 
 # ----- the report ----------------------------------------------------------------------------------
 def plot(summary: dict, path: pathlib.Path) -> None:
     """Score against rung level per algorithm (IQM, 95 % CI) beside each algorithm's performance
-    profile over every run of every rung (rliable's)."""
+    profile over every run (rliable's), both on the rungs every algorithm ran."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -184,16 +194,22 @@ def plot(summary: dict, path: pathlib.Path) -> None:
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     names = ["-v0", *(f"-{rung}-v0" for rung in mech_envs.RUNGS)]
+    several = len(summary) > 1
+    shared = set.intersection(*(set(v["rungs"]) for v in summary.values()))
     for algo, result in summary.items():
-        levels = sorted(result["levels"].items())
+        levels = sorted(result["shared_levels" if several else "levels"].items())
         if levels:
             x = [int(level) for level, _ in levels]
             iqm = np.array([v["iqm"] for _, v in levels])
             ci = np.array([v["ci"] for _, v in levels]).T
+            tasks = "/".join(str(v["tasks"]) for _, v in levels)
             left.errorbar(
-                x, iqm, yerr=[iqm - ci[0], ci[1] - iqm], marker="o", capsize=4, label=algo.upper()
-            )
-        scores = np.concatenate([v["test_scores"] for v in result["rungs"].values()])
+                x, iqm, yerr=[iqm - ci[0], ci[1] - iqm], marker="o", capsize=4,
+                label=f"{algo.upper()} ({tasks} tasks)",
+            )  # fmt: skip
+        scores = np.concatenate(
+            [v["test_scores"] for k, v in result["rungs"].items() if k in shared]
+        )
         thresholds = np.linspace(-0.5, 1.5, 81)
         profile, profile_ci = rly.create_performance_profile({algo: scores[:, None]}, thresholds)
         right.plot(thresholds, profile[algo], label=algo.upper())
@@ -201,13 +217,17 @@ def plot(summary: dict, path: pathlib.Path) -> None:
     left.axhline(1.0, color="grey", lw=0.8, ls="--")
     left.set_ylim(min(0.0, left.get_ylim()[0]), max(1.1, left.get_ylim()[1]))  # 0 and 1 in view
     left.set_xticks(range(len(names)), names)
-    left.set_xlabel("rung (every task's)")
+    left.set_xlabel(
+        "rung level (the tasks' rungs every algorithm ran)" if several else "rung level"
+    )
     left.set_ylabel("IQM score on the test split (1: reference)")
     left.set_title("Score against rung (IQM, 95 % CI)")
     right.axvline(1.0, color="grey", lw=0.8, ls="--")
     right.set_xlabel("score τ")
     right.set_ylabel("fraction of runs with score > τ")
-    right.set_title("Performance profile (every rung)")
+    right.set_title(
+        f"Performance profile ({len(shared)} rungs{' every algorithm ran' if several else ''})"
+    )
     for ax in (left, right):
         ax.grid(alpha=0.3)
         ax.legend()
@@ -232,24 +252,43 @@ def table(summary: dict) -> str:
                 f"{r['success']:.0%} | {r['reference_success']:.0%} | {r['reference_return']:.2f} | "
                 f"{r['zero_return']:.2f} | {r['wall_s']:.0f} |"
             )
-    lines += ["", "| algo | rung level | tasks | IQM score, test [95 % CI] |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "| algo | rung level | tasks | IQM score, test [95 % CI] | tasks every algorithm ran | IQM score on those |",
+        "|---|---|---|---|---|---|",
+    ]
     names = ["-v0", *(f"-{rung}-v0" for rung in mech_envs.RUNGS)]
+
+    def cells(v):
+        return (
+            (v["tasks"], f"{v['iqm']:.2f} [{v['ci'][0]:.2f}, {v['ci'][1]:.2f}]")
+            if v
+            else ("–", "–")
+        )
+
     for algo, result in summary.items():
         for level, v in sorted(result["levels"].items()):
+            shared = cells(result["shared_levels"].get(level))
             lines.append(
-                f"| {algo.upper()} | {names[int(level)]} | {v['tasks']} | {v['iqm']:.2f} [{v['ci'][0]:.2f}, {v['ci'][1]:.2f}] |"
+                f"| {algo.upper()} | {names[int(level)]} | {' | '.join(map(str, (*cells(v), *shared)))} |"
             )
     return "\n".join(lines)
 
 
-def report(summary: dict, results: list[dict], run: str) -> str:
+def report(summary: dict, results: list[dict], runs: list[str]) -> str:
+    """The RESULTS.md section: the machine, the runs that made the record (newest first), how a
+    score is defined, the tables."""
     commits = sorted({r["commit"] for r in results if "commit" in r})
     return "\n".join(
         [
             START,
             "## The ladders' protocol (`python -m training.benchmark --protocol`)",
             "",
-            f"Machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}; commit {', '.join(commits)}. {run}",
+            f"Machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}; commit {', '.join(commits)}. "
+            "The runs behind the tables, newest first:",
+            "",
+            *(f"- {run}" for run in runs),
+            "",
             "Each run trains on the train split for exactly its budget and is evaluated, final model, on "
             f"{ladders.EPISODES if not results else len(next(r for r in results if not r.get('reference'))['test']['returns'])} "
             f"seeded episodes (seeds {ladders.EVALUATION_SEED}+) of the test split (physics outside the "
@@ -314,10 +353,11 @@ def run_protocol(args) -> None:
     start, load = time.time(), os.getloadavg()
     results = dispatch(jobs, args.address, args.num_cpus)
     wall, load_end = time.time() - start, os.getloadavg()
-    kept, earlier = [], ""
+    fresh_commits = sorted({r["commit"] for r in results if "commit" in r})
+    kept, earlier = [], []
     if args.merge and args.record.exists():  # keep other algorithms' and tasks' rows
         record = json.loads(args.record.read_text())
-        previous, earlier = record["results"], record["run"].removeprefix("This run: ")
+        previous, earlier = record["results"], record["runs"]
         fresh = {(r["env"], r.get("algo"), r.get("reference", False)) for r in results}
         kept = [
             r for r in previous if (r["env"], r.get("algo"), r.get("reference", False)) not in fresh
@@ -325,23 +365,20 @@ def run_protocol(args) -> None:
         results += kept
     summary = aggregate(results)
     run = (
-        f"This run: {len(jobs)} Ray jobs ({len(rungs)} rungs x {len(seeds)} seeds of {args.algo.upper()} "
+        f"{len(jobs)} Ray jobs ({len(rungs)} rungs x {len(seeds)} seeds of {args.algo.upper()} "
         f"at {budget} steps, and the rungs' references) in {wall:.0f} s wall on "
-        f"{args.num_cpus or os.cpu_count()} CPUs, load average {load[0]:.2f} at the start and {load_end[0]:.2f} at the end."
+        f"{args.num_cpus or os.cpu_count()} CPUs, load average {load[0]:.2f} at the start and "
+        f"{load_end[0]:.2f} at the end; commit {', '.join(fresh_commits)}."
     )
-    kept_runs = sorted({(r["env"], r["algo"]) for r in kept if not r.get("reference")})
+    kept_runs = {(r["env"], r["algo"]) for r in kept if not r.get("reference")}
     if kept_runs:
-        commits = sorted({r["commit"] for r in kept if not r.get("reference")})
-        run += (
-            f" The runs of {len(kept_runs)} other (rung, algorithm) pair(s) are kept from earlier"
-            f" runs (--merge; commit {', '.join(commits)}). Earlier: {earlier}"
-        )
+        run += f" It kept the runs of {len(kept_runs)} other (rung, algorithm) pair(s) (--merge)."
     text = json.dumps(
         {
             "budget": budget,
             "seeds": seeds,
             "episodes": args.episodes,
-            "run": run,
+            "runs": [run, *earlier],  # newest first: what made the record
             "summary": summary,
             "results": results,
         },
@@ -359,7 +396,7 @@ def write_report(protocol_json: pathlib.Path, results_md: pathlib.Path) -> None:
     record = json.loads(protocol_json.read_text())
     summary = aggregate(record["results"])
     plot(summary, FIGURE)
-    section = report(summary, record["results"], record["run"])
+    section = report(summary, record["results"], record["runs"])
     write_section(results_md, section)
     print(section)
 
