@@ -962,7 +962,9 @@ def ladders_page() -> str:
             "",
             "The protocol's latest run (RESULTS.md's protocol section has its table, budgets and",
             "seeds): left, the IQM score of each rung level across the tasks with its 95 %",
-            "stratified-bootstrap interval; right, the fraction of runs whose score exceeds τ.",
+            "stratified-bootstrap interval; right, the fraction of runs whose score exceeds τ. Where",
+            "several algorithms ran, both are drawn on the rungs every one of them ran (the legend",
+            "counts the tasks per level), so their curves compare the same tasks.",
             "```",
         ]
     return "\n".join(lines) + "\n"
