@@ -202,7 +202,8 @@ def plot(summary: dict, path: pathlib.Path) -> None:
             x = [int(level) for level, _ in levels]
             iqm = np.array([v["iqm"] for _, v in levels])
             ci = np.array([v["ci"] for _, v in levels]).T
-            tasks = "/".join(str(v["tasks"]) for _, v in levels)
+            counts = [str(v["tasks"]) for _, v in levels]
+            tasks = counts[0] if len(set(counts)) == 1 else "/".join(counts)  # per level
             left.errorbar(
                 x, iqm, yerr=[iqm - ci[0], ci[1] - iqm], marker="o", capsize=4,
                 label=f"{algo.upper()} ({tasks} tasks)",
