@@ -450,6 +450,7 @@ def test_substeps_beyond_what_the_record_holds_are_refused():
         ("mech_envs/ThreeBodyStationKeeping-v0", "gravitational_constant", 1e300),
         ("mech_envs/ThreeBodyTransfer-v0", "shaping_scale", 1.7976931348623157e308),
         ("mech_envs/KeplerRendezvous-v0", "specific_impulse_s", 1.833136835578221e307),
+        ("mech_envs/KeplerRendezvous-v0", "specific_impulse_s", 5e-324),
     ],
 )
 def test_arguments_the_task_cannot_run_at_are_refused(env_id, name, value):
@@ -457,6 +458,12 @@ def test_arguments_the_task_cannot_run_at_are_refused(env_id, name, value):
         gym.make(env_id, **{name: value})
     with pytest.raises(ValueError, match=name):
         gym.make_vec(env_id, num_envs=2, **{name: value})
+
+
+def test_an_integer_beyond_a_float_is_refused_by_name():
+    """The slow profile's find: HeavyTop's ``variant`` converted it first (OverflowError)."""
+    with pytest.raises(TypeError, match="inertia"):
+        gym.make("mech_envs/HeavyTop-v0", inertia=10**400)
 
 
 @pytest.mark.parametrize("name", ["perturbation", "max_torque"])

@@ -276,7 +276,7 @@ class HeavyTopEnv(MechEnv):
             with warnings.catch_warnings():  # a complex part (in an object array too) only warns
                 warnings.simplefilter("error", np.exceptions.ComplexWarning)
                 i1, i2 = (float(i) for i in np.asarray(inertia, dtype=np.float64)[:2])
-        except (TypeError, ValueError, IndexError, np.exceptions.ComplexWarning):
+        except (TypeError, ValueError, OverflowError, IndexError, np.exceptions.ComplexWarning):
             return cls  # the constructor's check says what is wrong
         symmetric = bool(np.isclose(i1, i2, rtol=1e-12, atol=0.0))
         return cls if symmetric else AsymmetricHeavyTopEnv

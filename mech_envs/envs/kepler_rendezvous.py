@@ -346,9 +346,9 @@ class KeplerRendezvousEnv(ThrustTask):
                 f"the thrust bound max_thrust_n / initial_mass_kg is not a finite number for "
                 f"max_thrust_n {a['max_thrust_n']!r} and initial_mass_kg {a['initial_mass_kg']!r}"
             )
-        if not np.all(np.isfinite(exhaust_speed)):
+        if not np.all(np.isfinite(exhaust_speed) & (exhaust_speed > 0)):  # over- or underflow
             raise ValueError(
-                "the exhaust speed specific_impulse_s · g0 is not a finite number for "
+                "the exhaust speed specific_impulse_s · g0 is not a finite number > 0 for "
                 f"specific_impulse_s {a['specific_impulse_s']!r}"
             )
         out = {
