@@ -451,6 +451,9 @@ def test_substeps_beyond_what_the_record_holds_are_refused():
         ("mech_envs/ThreeBodyTransfer-v0", "shaping_scale", 1.7976931348623157e308),
         ("mech_envs/KeplerRendezvous-v0", "specific_impulse_s", 1.833136835578221e307),
         ("mech_envs/KeplerRendezvous-v0", "specific_impulse_s", 5e-324),
+        # a derived entry not finite (MechEnv.set_derived): every step was a bad step
+        ("mech_envs/KeplerRendezvous-v0", "dt", 1.7976931348623157e308),  # time of flight
+        ("mech_envs/SleepingTop-v0", "mass", 1.7976931348623157e308),  # M g R
     ],
 )
 def test_arguments_the_task_cannot_run_at_are_refused(env_id, name, value):

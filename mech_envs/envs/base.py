@@ -187,6 +187,22 @@ class MechEnv(gym.Env):
     #: where a task has it, a vector env's rows that draw those arguments need no set-up each
     derived = None
 
+    def set_derived(self) -> None:
+        """Set the entries :attr:`derived` gives from the arguments as attributes (a task's
+        ``setup`` calls it).  An entry that is not a finite number is the arguments' fault (extreme
+        but valid values overflow or underflow together, as 1e300 m of length squared): the
+        constructor refuses them naming them, not a step later."""
+        values = self.derived(self.__dict__)
+        for name, value in values.items():
+            try:
+                numbers = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):  # not a number: nothing to overflow
+                continue
+            if not np.all(np.isfinite(numbers)):
+                shown = float(numbers) if numbers.ndim == 0 else validation.shown(value)
+                raise FloatingPointError(f"{name}, derived from them, is {shown}")
+        self.__dict__.update(values)
+
     def episode_arguments(self, values: Mapping) -> dict:
         """The constructor arguments of an episode whose varied names have ``values`` (the names are
         the arguments themselves by default; a task may vary finer names, a model's symbols say)."""

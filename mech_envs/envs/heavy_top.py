@@ -265,7 +265,7 @@ class HeavyTopEnv(MechEnv):
             torque_frame="inertial",
         )
         self.start_env(system, render_mode)
-        self.__dict__.update(self.derived(self.__dict__))
+        self.set_derived()
         self.observation_space = gym.spaces.Box(-5.0, 5.0, (O._size,), dtype=np.float32)
 
     @classmethod

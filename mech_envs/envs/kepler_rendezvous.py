@@ -321,7 +321,7 @@ class KeplerRendezvousEnv(ThrustTask):
     published_optimum_kg, published_rl_kg = PUBLISHED_OPTIMUM_KG, PUBLISHED_RL_KG
 
     def setup(self, render_mode):
-        self.__dict__.update(self.derived(self.__dict__))
+        self.set_derived()
         self.start_env(RocketTwoBody(self.mu, self.exhaust_speed), render_mode)
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(-b, b, (O._size,), dtype=np.float32)

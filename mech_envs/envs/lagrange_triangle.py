@@ -386,7 +386,7 @@ class LagrangeTriangleEnv(ThrustTask):
 
     def setup(self, render_mode):
         with np.errstate(all="ignore"):  # what overflows or underflows is refused below
-            self.__dict__.update(self.derived(self.__dict__))
+            self.set_derived()
             rate, side = self.angular_rate, self.side
             scales = np.array(
                 [rate, 1.0 / rate, side * rate, side * rate * rate, self.tolerance * side * rate]

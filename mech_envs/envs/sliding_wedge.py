@@ -147,7 +147,7 @@ class SlidingWedgeEnv(MechEnv):
         self.start_env(system, render_mode)
         self.observation_space = gym.spaces.Box(-5.0, 5.0, (O._size,), dtype=np.float32)
         self.mass = system.mass
-        self.__dict__.update(self.derived(self.__dict__))
+        self.set_derived()
         self.velocity_scale = float(np.sqrt(max(system.gravity, 1e-12) * system.incline_length))
         self.target_range = (0.25 * system.incline_length, 0.75 * system.incline_length)
         # The target of the current episode(s): a float for one env, a (B,) array for a batch of them

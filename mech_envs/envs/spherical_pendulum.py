@@ -153,7 +153,7 @@ class SphericalPendulumEnv(MechEnv):
         system = SphericalPendulum(mass=self.mass, length=self.length, gravity=self.gravity)
         self.start_env(system, render_mode)
         self.stabilization = system.stabilization
-        self.__dict__.update(self.derived(self.__dict__))
+        self.set_derived()
         b = self.observation_bound
         self.observation_space = gym.spaces.Box(
             np.array([-1, -1, -1, -b, -b, -b], dtype=np.float32),
