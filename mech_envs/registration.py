@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from mech_envs.challenges import PRESETS
 from mech_envs.vector import vector_entry_point
 
 # id -> (entry point, max_episode_steps[, keyword arguments])
@@ -64,6 +65,7 @@ ACTUATORS: dict[str, str] = {
 #: the rungs above each task's -v0, easy to hard (mech_envs.ladders): keyword arguments, and what
 #: makes the rung harder than the one below it; a task climbs the last one only where it has a
 #: bound in :data:`WEAK_BOUNDS`
+_EASY = PRESETS["easy"]  # the Noisy rung's knobs, named in its description
 RUNGS: dict[str, tuple[dict, str]] = {
     "Randomized": (
         {"randomize": "medium"},
@@ -73,9 +75,9 @@ RUNGS: dict[str, tuple[dict, str]] = {
     ),
     "Noisy": (
         {"randomize": "medium", "challenge": "easy"},
-        "that family, seen and driven through the easy challenge: observation noise, dropped and "
-        "stuck observations, action noise and a one-step delay, missed torque or thrust, random "
-        "pushes and slow drift of the physics within an episode",
+        "that family, seen and driven through the easy challenge (mech_envs.challenges): Gaussian "
+        f"noise on every observation entry (σ {_EASY.observation_noise:.2%} of its bound) and on "
+        f"every action component (σ {_EASY.action_noise:g} in action units, whose bound is 1)",
     ),
     "Weak": (
         {"randomize": "medium", "challenge": "easy"},
