@@ -41,6 +41,8 @@ START, END = "<!-- protocol:start -->", "<!-- protocol:end -->"
 BUDGETS = {"ppo": 1_000_000, "sac": 200_000, "td3": 200_000}
 SEEDS = (0, 1, 2, 3, 4)
 REPS = 2000  # bootstrap resamples
+#: the rung levels' names, as the ids end: level 0 is every task's -v0
+LEVEL_NAMES = ["-v0", *(f"-{rung}-v0" for rung in mech_envs.RUNGS)]
 
 
 def train_rung(
@@ -162,6 +164,7 @@ def aggregate(results: list[dict]) -> dict:
     # algorithms compare on the rungs they all ran: another task set is another benchmark
     shared = set.intersection(*(set(v["rungs"]) for v in out.values())) if out else set()
     for result in out.values():
+        result["shared_rungs"] = sorted(shared)
         result["shared_levels"] = levels_of(result["rungs"], shared) if len(out) > 1 else {}
     return out
 
@@ -193,9 +196,8 @@ def plot(summary: dict, path: pathlib.Path) -> None:
     from rliable import library as rly
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    names = ["-v0", *(f"-{rung}-v0" for rung in mech_envs.RUNGS)]
     several = len(summary) > 1
-    shared = set.intersection(*(set(v["rungs"]) for v in summary.values()))
+    shared = set(next(iter(summary.values()))["shared_rungs"])
     for algo, result in summary.items():
         levels = sorted(result["shared_levels" if several else "levels"].items())
         if levels:
@@ -217,7 +219,7 @@ def plot(summary: dict, path: pathlib.Path) -> None:
         right.fill_between(thresholds, profile_ci[algo][0], profile_ci[algo][1], alpha=0.2)
     left.axhline(1.0, color="grey", lw=0.8, ls="--")
     left.set_ylim(min(0.0, left.get_ylim()[0]), max(1.1, left.get_ylim()[1]))  # 0 and 1 in view
-    left.set_xticks(range(len(names)), names)
+    left.set_xticks(range(len(LEVEL_NAMES)), LEVEL_NAMES)
     left.set_xlabel(
         "rung level (the tasks' rungs every algorithm ran)" if several else "rung level"
     )
@@ -258,7 +260,6 @@ def table(summary: dict) -> str:
         "| algo | rung level | tasks | IQM score, test [95 % CI] | tasks every algorithm ran | IQM score on those |",
         "|---|---|---|---|---|---|",
     ]
-    names = ["-v0", *(f"-{rung}-v0" for rung in mech_envs.RUNGS)]
 
     def cells(v):
         return (
@@ -271,7 +272,7 @@ def table(summary: dict) -> str:
         for level, v in sorted(result["levels"].items()):
             shared = cells(result["shared_levels"].get(level))
             lines.append(
-                f"| {algo.upper()} | {names[int(level)]} | {' | '.join(map(str, (*cells(v), *shared)))} |"
+                f"| {algo.upper()} | {LEVEL_NAMES[int(level)]} | {' | '.join(map(str, (*cells(v), *shared)))} |"
             )
     return "\n".join(lines)
 
