@@ -17,7 +17,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[all]"
 	touch $(STAMP)
 
+# the kernels of every id compiled first on every core (numba compiles on one; a fresh clone's
+# suite otherwise compiles them test by test), then loaded from the cache by the tests
 test: $(STAMP)
+	$(PY) -m mech_envs.warm --quiet
 	$(PY) -m pytest -m "not slow" -q
 
 # The checks marked slow, but for the ones with their own targets: the other RL libraries'

@@ -787,6 +787,11 @@ API_SECTIONS = (
         ("mech_envs.vector", "mech_envs.sb3"),
     ),
     (
+        "A fresh machine",
+        "The kernels of many ids compiled ahead, one process per core (a CI runner, a Ray node).",
+        ("mech_envs.warm",),
+    ),
+    (
         "Wrappers",
         "Histories of observations (and actions), for a single env, a vector env and an SB3 ``VecEnv``.",
         ("mech_envs.wrappers",),
