@@ -118,3 +118,16 @@ def test_zero_action_slides_off_and_pd_holds_the_target():
         assert info["is_success"] and abs(info["position_error"]) < 1e-3
     with pytest.raises(ValueError, match="target"):
         env.reset(options={"target": 5.0})
+
+
+@pytest.mark.parametrize("tolerance, success", [(0.05, True), (0.02, False)])
+def test_tolerance_is_the_success_window(tolerance, success):
+    """A ball held at rest 0.03 L from the target: a success within 0.05 L, not within 0.02 L; the
+    reward does not depend on the window."""
+    env = gym.make("mech_envs/SlidingWedge-v0", tolerance=tolerance)
+    length, target = 2.0, 1.0
+    env.reset(seed=0, options={"target": target, "state": [target + 0.03 * length, 0, 0, 0]})
+    hold = 9.81 * np.tan(np.radians(30.0)) / 10.0  # a = g tan α: q'' = 0, the ball stays
+    _, _, terminated, _, info = env.step([hold])
+    assert not terminated and info["is_success"] is success
+    np.testing.assert_allclose(info["reward_tracking"], 0.97, atol=1e-9)

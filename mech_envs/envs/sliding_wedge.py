@@ -25,6 +25,7 @@ P = fields(
     "substeps",
     "max_accel",
     "action_cost",
+    "tolerance",
     "incline_length",
     "height",
     "mass",
@@ -82,8 +83,8 @@ class SlidingWedgeEnv(MechEnv):
 
     ## Episode End
     Terminated when the ball leaves the incline (``q < 0`` or ``q > L``) or on numerical trouble;
-    truncated after 200 steps (10 s).  ``info["is_success"]``: ``|q - q*| < 0.05 L`` and
-    ``|q'| < 0.05 sqrt(g L)`` at that step.
+    truncated after 200 steps (10 s).  ``info["is_success"]``: ``|q - q*| < tolerance · L`` and
+    ``|q'| < tolerance · sqrt(g L)`` at that step.
 
     ## Arguments
     {arguments}
@@ -121,6 +122,13 @@ class SlidingWedgeEnv(MechEnv):
             validation.at_least_zero,
         ),
         Argument("action_cost", 0.01, "weight of action² in the reward", validation.at_least_zero),
+        Argument(
+            "tolerance",
+            0.05,
+            "the success window, a fraction of L: |q - q*| < tolerance · L and "
+            "|q'| < tolerance · sqrt(g L)",
+            validation.within(1e-6, 1.0),
+        ),
         *timing(0.05),
     )
     challenge_ranges = challenges.presets(
@@ -230,8 +238,8 @@ class SlidingWedgeEnv(MechEnv):
     def info(x, m, terminated, p, i):
         error = x[X.q] - m[M.target]
         held = np.logical_and(
-            np.abs(error) < 0.05 * p[P.incline_length],
-            np.abs(x[X.q_dot]) < 0.05 * p[P.velocity_scale],
+            np.abs(error) < p[P.tolerance] * p[P.incline_length],
+            np.abs(x[X.q_dot]) < p[P.tolerance] * p[P.velocity_scale],
         )
         i[I.position_error] = error
         i[I.is_success] = np.logical_and(held, np.logical_not(terminated))
@@ -249,12 +257,12 @@ class SlidingWedgeEnv(MechEnv):
             self.angle,
             self.incline_length,
             float(np.asarray(self.target).reshape(-1)[0]),
-            tolerance=0.05 * self.incline_length,  # info's is_success
+            tolerance=self.tolerance * self.incline_length,  # info's is_success
         )
 
     def caption_numbers(self, state, memory):
         target = float(np.asarray(self.target).reshape(-1)[0])
         return [
             f"ball at q {state[X.q]:.2f} m  target q* {target:.2f} m  error {state[X.q] - target:+.2f}",
-            f"held: |q - q*| < {0.05 * self.incline_length:.2g} m, slow",
+            f"held: |q - q*| < {self.tolerance * self.incline_length:.2g} m, slow",
         ]
