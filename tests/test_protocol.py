@@ -126,7 +126,7 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     assert algos.count("ppo") == 3 and algos.count("sac") == 2 and algos.count(None) == 1
     newest, older = record["runs"]
     assert "seeds of SAC" in newest and "commit def5678." in newest
-    assert "kept the runs of 1 other (rung, algorithm) pair(s)" in newest
+    assert "kept the runs of 1 other (rung, algorithm, budget) triple(s)" in newest
     assert older == "42 Ray jobs of PPO."
     text = (tmp_path / "RESULTS.md").read_text()
     assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
@@ -149,3 +149,23 @@ def test_algorithms_are_compared_on_the_rungs_they_all_ran():
     text = protocol.table(summary)
     assert "| PPO | -v0 | 2 | 0.31 [" in text and "] | 1 | 0.75 [" in text
     assert protocol.aggregate(ppo)["ppo"]["shared_levels"] == {}  # one algorithm: nothing to share
+
+
+def test_another_budget_is_its_own_series_and_not_compared(tmp_path, monkeypatch):
+    """PPO at 1000 steps (its smallest: the primary) and at 10M on the same rung: two rows, the
+    10M one named for its budget, never averaged with the other nor in the comparison or plot."""
+    small = fake_results([200.0, 250.0, 300.0])
+    large = [
+        {**r, "budget": 10_000_000} for r in fake_results([300.0] * 3) if not r.get("reference")
+    ]
+    sac = [{**r, "algo": "sac"} for r in fake_results([300.0] * 3) if not r.get("reference")]
+    summary = protocol.aggregate(small + large + sac)
+    assert sorted(summary) == ["ppo", "ppo@10M", "sac"]
+    assert summary["ppo@10M"]["rungs"][RUNG]["iqm"] == 1.0 and not summary["ppo@10M"]["primary"]
+    assert summary["ppo"]["rungs"][RUNG]["budget"] == 1000
+    assert summary["ppo@10M"]["shared_levels"] == {} and summary["ppo"]["shared_levels"]
+    text = protocol.table(summary)
+    assert "| mech_envs/IntermediateAxis-v0 | PPO@10M | 10000000 | 3 | 1.00 [" in text
+    protocol.plot(summary, tmp_path / "protocol.png")  # the other budget left out, not an error
+    assert (tmp_path / "protocol.png").stat().st_size > 0
+    assert protocol.budget_name(200_000) == "200k" and protocol.budget_name(10**7) == "10M"

@@ -129,27 +129,47 @@ def iqm_with_interval(scores: np.ndarray, seed: int = 0) -> tuple[float, float, 
     return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
 
 
+def series_of(runs: list[dict]) -> dict[tuple[str, int], str]:
+    """(algorithm, budget) -> the name its runs aggregate under: the algorithm's own name at its
+    primary budget (:data:`BUDGETS`, or the smallest it ran where it ran none at that), else the
+    name with the budget (``ppo@10M``): a budget is another benchmark, never averaged in."""
+    budgets: dict[str, set] = {}
+    for r in runs:
+        budgets.setdefault(r["algo"], set()).add(r["budget"])
+    names = {}
+    for algo, ran in budgets.items():
+        primary = BUDGETS.get(algo) if BUDGETS.get(algo) in ran else min(ran)
+        for budget in ran:
+            names[algo, budget] = algo if budget == primary else f"{algo}@{budget_name(budget)}"
+    return names
+
+
+def budget_name(steps: int) -> str:
+    """``10M``, ``200k``: a budget as the tables name it."""
+    return f"{steps / 1e6:g}M" if steps >= 1_000_000 else f"{steps / 1e3:g}k"
+
+
 def aggregate(results: list[dict]) -> dict:
-    """Per algorithm: per rung (scores of its seeds on both splits, IQM and CI on test, success),
-    per rung level across the tasks it ran (IQM and CI of the (seeds, tasks) matrix), and, where
-    several algorithms ran, the same over the rungs every one of them ran (``shared_levels``)."""
+    """Per series (an algorithm at a budget: :func:`series_of`): per rung (scores of its seeds on
+    both splits, IQM and CI on test, success), per rung level across the tasks it ran (IQM and CI
+    of the (seeds, tasks) matrix), and, where several algorithms ran at their primary budgets, the
+    same over the rungs every one of them ran (``shared_levels``; empty for the other budgets)."""
     references = {r["env"]: r for r in results if r.get("reference")}
     runs = [r for r in results if not r.get("reference")]
+    names = series_of(runs)
     out = {}
-    for algo in sorted({r["algo"] for r in runs}):
+    for (algo, budget), name in sorted(names.items(), key=lambda kv: kv[1]):
+        ours = [r for r in runs if r["algo"] == algo and r["budget"] == budget]
         rungs = {}
-        for env_id in dict.fromkeys(r["env"] for r in runs if r["algo"] == algo):
-            mine = sorted(
-                (r for r in runs if r["algo"] == algo and r["env"] == env_id),
-                key=lambda r: r["seed"],
-            )
+        for env_id in dict.fromkeys(r["env"] for r in ours):
+            mine = sorted((r for r in ours if r["env"] == env_id), key=lambda r: r["seed"])
             reference = references[env_id]
             test = np.array([run_scores(r, reference, "test") for r in mine])
             train = np.array([run_scores(r, reference, "train") for r in mine])
             iqm, low, high = iqm_with_interval(test[:, None])
             rungs[env_id] = {
                 "seeds": [r["seed"] for r in mine],
-                "budget": mine[0]["budget"],
+                "budget": budget,
                 "test_scores": test.tolist(),
                 "train_scores": train.tolist(),
                 "iqm": iqm,
@@ -160,12 +180,20 @@ def aggregate(results: list[dict]) -> dict:
                 "zero_return": float(np.mean(reference["test"]["zero"]["returns"])),
                 "wall_s": float(np.mean([r["wall_s"] for r in mine])),
             }
-        out[algo] = {"rungs": rungs, "levels": levels_of(rungs, set(rungs))}
+        out[name] = {
+            "algo": algo,
+            "budget": budget,
+            "primary": name == algo,
+            "rungs": rungs,
+            "levels": levels_of(rungs, set(rungs)),
+        }
     # algorithms compare on the rungs they all ran: another task set is another benchmark
-    shared = set.intersection(*(set(v["rungs"]) for v in out.values())) if out else set()
+    primary = [v for v in out.values() if v["primary"]]
+    shared = set.intersection(*(set(v["rungs"]) for v in primary)) if primary else set()
     for result in out.values():
         result["shared_rungs"] = sorted(shared)
-        result["shared_levels"] = levels_of(result["rungs"], shared) if len(out) > 1 else {}
+        several = result["primary"] and len(primary) > 1
+        result["shared_levels"] = levels_of(result["rungs"], shared) if several else {}
     return out
 
 
@@ -196,6 +224,7 @@ def plot(summary: dict, path: pathlib.Path) -> None:
     from rliable import library as rly
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    summary = {name: v for name, v in summary.items() if v["primary"]}  # other budgets: the table
     several = len(summary) > 1
     shared = set(next(iter(summary.values()))["shared_rungs"])
     for algo, result in summary.items():
@@ -360,10 +389,12 @@ def run_protocol(args) -> None:
     if args.merge and args.record.exists():  # keep other algorithms' and tasks' rows
         record = json.loads(args.record.read_text())
         previous, earlier = record["results"], record["runs"]
-        fresh = {(r["env"], r.get("algo"), r.get("reference", False)) for r in results}
-        kept = [
-            r for r in previous if (r["env"], r.get("algo"), r.get("reference", False)) not in fresh
-        ]
+
+        def key(r):  # a run of another budget is another run: kept
+            return r["env"], r.get("algo"), r.get("budget"), r.get("reference", False)
+
+        fresh = {key(r) for r in results}
+        kept = [r for r in previous if key(r) not in fresh]
         results += kept
     summary = aggregate(results)
     run = (
@@ -372,9 +403,9 @@ def run_protocol(args) -> None:
         f"{args.num_cpus or os.cpu_count()} CPUs, load average {load[0]:.2f} at the start and "
         f"{load_end[0]:.2f} at the end; commit {', '.join(fresh_commits)}."
     )
-    kept_runs = {(r["env"], r["algo"]) for r in kept if not r.get("reference")}
+    kept_runs = {(r["env"], r["algo"], r["budget"]) for r in kept if not r.get("reference")}
     if kept_runs:
-        run += f" It kept the runs of {len(kept_runs)} other (rung, algorithm) pair(s) (--merge)."
+        run += f" It kept the runs of {len(kept_runs)} other (rung, algorithm, budget) triple(s) (--merge)."
     text = json.dumps(
         {
             "budget": budget,
