@@ -18,10 +18,11 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # the kernels of every id compiled first on every core (numba compiles on one; a fresh clone's
-# suite otherwise compiles them test by test), then loaded from the cache by the tests
+# suite otherwise compiles them test by test), then the tests on every core (pytest-xdist),
+# loading them from the cache
 test: $(STAMP)
 	$(PY) -m mech_envs.warm --quiet
-	$(PY) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow" -q -n auto
 
 # The checks marked slow, but for the ones with their own targets: the other RL libraries'
 # (make test-libraries) and the browser's (tests/test_docs_site.py after make docs).  .ci/run runs
