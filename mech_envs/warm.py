@@ -1,4 +1,4 @@
-"""Compile the kernels of many ids at once, on every core: a fresh machine's first use, paid ahead.
+"""Compile the kernels of many ids at once, on every core: a fresh machine's first use, paid ahead::
 
     python -m mech_envs.warm                      # every registered id, one process per core
     python -m mech_envs.warm mech_envs/HeavyTop-v0 mech_envs/KeplerTransfer-v0 --jobs 2
