@@ -972,6 +972,17 @@ def ladders_page() -> str:
             "counts the tasks per level), so their curves compare the same tasks.",
             "```",
         ]
+    if figure.with_name("protocol_rungs.png").exists():
+        lines += [
+            "",
+            "```{figure} _static/protocol_rungs.png",
+            ":alt: every rung's IQM score per task and algorithm",
+            "",
+            "Every rung each algorithm ran, at its budget: the IQM score on the test split per task",
+            "and rung level (grey: not run yet; none: the task has no such rung). The unsaturated",
+            "top rungs are the light cells.",
+            "```",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -122,6 +122,7 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     protocol.run_protocol(args)
     record = json.loads(record_path.read_text())
     assert json.loads((tmp_path / "out" / "protocol.json").read_text()) == record
+    assert (tmp_path / "protocol_rungs.png").exists()  # beside the first figure
     algos = [r.get("algo") for r in record["results"]]
     assert algos.count("ppo") == 3 and algos.count("sac") == 2 and algos.count(None) == 1
     newest, older = record["runs"]
@@ -167,5 +168,6 @@ def test_another_budget_is_its_own_series_and_not_compared(tmp_path, monkeypatch
     text = protocol.table(summary)
     assert "| mech_envs/IntermediateAxis-v0 | PPO@10M | 10000000 | 3 | 1.00 [" in text
     protocol.plot(summary, tmp_path / "protocol.png")  # the other budget left out, not an error
-    assert (tmp_path / "protocol.png").stat().st_size > 0
+    protocol.plot_rungs(summary, tmp_path / "rungs.png")
+    assert (tmp_path / "protocol.png").stat().st_size > 0 and (tmp_path / "rungs.png").exists()
     assert protocol.budget_name(200_000) == "200k" and protocol.budget_name(10**7) == "10M"

@@ -269,6 +269,54 @@ def plot(summary: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def plot_rungs(summary: dict, path: pathlib.Path) -> None:
+    """Every rung each primary series ran, per task and level: its IQM score on the test split as a
+    colour (0, zero action: white; 1, the reference: dark) and a number; grey where the rung was
+    not run, "none" where the task has no such rung — the headroom at a glance, which the level
+    averages of :func:`plot` hide."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = {name: v for name, v in summary.items() if v["primary"]}
+    tasks = list(mech_envs.LADDERS)
+    colours = plt.get_cmap("Blues").with_extremes(bad="0.88")  # bad: not run
+    fig, axes = plt.subplots(
+        1, len(series), figsize=(4.2 * len(series) + 1.5, 0.36 * len(tasks) + 1.8), squeeze=False
+    )
+    for ax, (name, result) in zip(axes[0], series.items()):
+        grid = np.full((len(tasks), len(LEVEL_NAMES)), np.nan)
+        for row, task in enumerate(tasks):
+            for column, level in enumerate(LEVEL_NAMES):
+                env_id = mech_envs.LADDERS[task][0].replace("-v0", level)
+                rung = result["rungs"].get(env_id)
+                if env_id not in mech_envs.LADDERS[task]:
+                    grid[row, column] = 0.0  # white, and said
+                    ax.text(column, row, "none", ha="center", va="center", fontsize=6.5,
+                            color="0.55")  # fmt: skip
+                elif rung is not None:
+                    grid[row, column] = rung["iqm"]
+                    shade = "white" if rung["iqm"] > 0.6 else "black"
+                    ax.text(column, row, f"{rung['iqm']:.2f}", ha="center", va="center",
+                            fontsize=7.5, color=shade)  # fmt: skip
+        image = ax.imshow(
+            np.ma.masked_invalid(np.clip(grid, 0.0, 1.0)), cmap=colours, vmin=0.0, vmax=1.0,
+            aspect="auto",
+        )  # fmt: skip
+        ax.set_xticks(range(len(LEVEL_NAMES)), LEVEL_NAMES, fontsize=8, rotation=20)
+        ax.set_yticks(range(len(tasks)), tasks if ax is axes[0][0] else [], fontsize=8)
+        budget = budget_name(result["budget"])
+        ax.set_title(
+            f"{name.upper()} at {budget} steps: {len(result['rungs'])} rungs (grey: not run)",
+            fontsize=9,
+        )
+    fig.colorbar(image, ax=list(axes[0]), shrink=0.8, label="IQM score, test split (1: reference)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
 def table(summary: dict) -> str:
     """One row per (algorithm, rung): budget, seeds, IQM score and CI on the test split, the mean
     train-split score (the generalisation gap beside it), success, and the anchors."""
@@ -329,8 +377,9 @@ def report(summary: dict, results: list[dict], runs: list[str]) -> str:
             "",
             table(summary),
             "",
-            "The score-against-rung plot and the performance profiles: docs/_static/protocol.png "
-            "(the documentation's Ladders page).",
+            "The score-against-rung plot and the performance profiles: docs/_static/protocol.png; "
+            "every rung's IQM per task: docs/_static/protocol_rungs.png (both on the "
+            "documentation's Ladders page).",
             END,
         ]
     )
@@ -429,6 +478,7 @@ def write_report(protocol_json: pathlib.Path, results_md: pathlib.Path) -> None:
     record = json.loads(protocol_json.read_text())
     summary = aggregate(record["results"])
     plot(summary, FIGURE)
+    plot_rungs(summary, FIGURE.with_name("protocol_rungs.png"))
     section = report(summary, record["results"], record["runs"])
     write_section(results_md, section)
     print(section)
