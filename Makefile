@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml
 # suite otherwise compiles them test by test), then the tests on every core (pytest-xdist),
 # loading them from the cache
 test: $(STAMP)
-	$(PY) -m mech_envs.warm --quiet
+	-$(PY) -m mech_envs.warm --quiet  # a speed-up only: the tests report what fails
 	$(PY) -m pytest -m "not slow" -q -n auto
 
 # The checks marked slow, but for the ones with their own targets: the other RL libraries'

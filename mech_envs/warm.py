@@ -2,20 +2,28 @@
 
     python -m mech_envs.warm                      # every registered id, one process per core
     python -m mech_envs.warm mech_envs/HeavyTop-v0 mech_envs/KeplerTransfer-v0 --jobs 2
+    python -m mech_envs.warm examples/DoublePendulum-v0 --import examples.double_pendulum
 
 The compiled driver's kernels are compiled on first use and kept in numba's disk cache
 (:mod:`mech_envs.fast`), so only the first process on a machine pays the compile: seconds to tens of
 seconds per task (BENCHMARKS.md's first-use rows).  numba compiles on one core; this runs each id's
-single env and native vector env for one reset and step in ``--jobs`` processes at once, a task's
-ids in the same process (its rungs share its kernels), so a fresh machine (a CI runner, a Ray
-node, a new checkout) pays the compile once, on all its cores, before the work that needs it.
-Later processes load the kernels in well under a second.  ``make test`` runs it first.
+single env and native vector env (a reset, a step, a partial reset) in ``--jobs`` processes at
+once, so a fresh machine (a CI runner, a Ray node, a new checkout) pays the compile once, on its
+cores, before the work that needs it; later processes load the kernels in well under a second.
+``make test`` runs it first.
+
+The ids are grouped by the physics they step (the :class:`~mech_envs.systems.base.System` classes
+their task classes name: the six rigid-body tasks, the gravitation tasks, ...), one group per
+process: a system's kernels are shared by its tasks, often with several signatures, and numba
+writes a function's cache index by reading it and writing it back, so two processes compiling
+the same function at once can drop each other's entry.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import importlib
+import inspect
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -23,11 +31,15 @@ from multiprocessing import get_context
 import mech_envs
 
 
-def warm_ids(env_ids: list[str]) -> float:
-    """One reset and step of each id's single env and of its vector env of 2 rows, in this process
-    (what compiles, or loads, the kernels each needs); returns the seconds taken."""
+def warm_ids(env_ids: list[str], modules=()) -> float:
+    """Import ``modules`` (they register users' ids), then run each id's single env for a reset
+    and a step and its vector env of 2 rows for a reset, a step and a reset of one row, in this
+    process: what compiles, or loads, the kernels each needs.  Returns the seconds taken."""
     import gymnasium as gym
+    import numpy as np
 
+    for module in modules:
+        importlib.import_module(module)
     start = time.perf_counter()
     for env_id in env_ids:
         env = gym.make(env_id)
@@ -37,41 +49,78 @@ def warm_ids(env_ids: list[str]) -> float:
         envs = gym.make_vec(env_id, num_envs=2)
         envs.reset(seed=0)
         envs.step(envs.action_space.sample())
+        envs.reset(options={"reset_mask": np.array([True, False])})  # the rows that did not step
         envs.close()
     return time.perf_counter() - start
 
 
-def by_task(env_ids) -> dict[str, list[str]]:
-    """The ids grouped by the ladder they stand on (an id on none is a group of its own)."""
-    task_of = {env_id: task for task, ladder in mech_envs.LADDERS.items() for env_id in ladder}
-    groups: dict[str, list[str]] = {}
-    for env_id in env_ids:
-        groups.setdefault(task_of.get(env_id, env_id), []).append(env_id)
-    return groups
-
-
-def warm(env_ids=None, jobs: int | None = None, report=print) -> float:
-    """Compile (or load) the kernels of ``env_ids`` (default: every registered id) in ``jobs``
-    processes (default: every core this process may use); ``report`` gets a line per task as it
-    ends.  Returns the wall seconds."""
+def systems_of(env_id: str) -> set[str]:
+    """The modules of the System classes that ``env_id``'s task class and its bases name."""
     import gymnasium as gym
 
+    from mech_envs.systems.base import System
+
+    try:
+        task = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+    except (ImportError, AttributeError):  # its worker will say what is wrong
+        return set()
+    classes = task.__mro__ if inspect.isclass(task) else ()
+    names = set()
+    for module in {inspect.getmodule(c) for c in classes} - {None}:
+        for value in vars(module).values():
+            if inspect.isclass(value) and issubclass(value, System) and value is not System:
+                names.add(value.__module__)
+    return names
+
+
+def by_system(env_ids) -> list[list[str]]:
+    """The ids in groups that share no System module (ids naming none: one group each), the
+    largest first."""
+    groups: list[tuple[set[str], list[str]]] = []
+    for env_id in env_ids:
+        systems = systems_of(env_id) or {env_id}
+        joined = [g for g in groups if g[0] & systems]
+        for g in joined:
+            groups.remove(g)
+        merged = (set(systems).union(*(g[0] for g in joined)), [i for g in joined for i in g[1]])
+        merged[1].append(env_id)
+        groups.append(merged)
+    ordered = [ids for _, ids in groups]
+    return sorted(ordered, key=len, reverse=True)
+
+
+def warm(env_ids=None, jobs: int | None = None, modules=(), report=print) -> float:
+    """Compile (or load) the kernels of ``env_ids`` (default: every mech_envs id) in up to ``jobs``
+    processes (default: every core this process may use), after importing ``modules`` in each;
+    ``report`` gets a line per group as it ends.  Returns the wall seconds."""
+    import gymnasium as gym
+
+    from mech_envs.threads import available_cores
+
+    for module in modules:
+        importlib.import_module(module)
     env_ids = list(mech_envs.ALL_IDS if env_ids is None else env_ids)
     unknown = [env_id for env_id in env_ids if env_id not in gym.registry]
-    if unknown:
-        raise ValueError(f"not registered: {unknown} (import the module that registers them first)")
-    jobs = jobs or len(os.sched_getaffinity(0))
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
-    groups = by_task(env_ids)
+    if not env_ids or unknown:
+        raise ValueError(
+            f"not registered: {unknown} (--import the module that registers them)"
+            if unknown
+            else "no ids to warm"
+        )
+    jobs = available_cores() if jobs is None else jobs
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    groups = by_system(env_ids)
     start = time.perf_counter()
     # spawned, not forked: each worker a fresh interpreter, as the processes that will load the cache
-    with ProcessPoolExecutor(min(jobs, len(groups)), mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(warm_ids, ids): task for task, ids in groups.items()}
+    pool = ProcessPoolExecutor(min(jobs, len(groups)), mp_context=get_context("spawn"))
+    try:
+        futures = {pool.submit(warm_ids, ids, tuple(modules)): ids for ids in groups}
         for done, future in enumerate(as_completed(futures), 1):
-            task = futures[future]
-            seconds = future.result()
-            report(f"[{done}/{len(groups)}] {task}: {len(groups[task])} id(s) in {seconds:.1f} s")
+            ids, seconds = futures[future], future.result()  # a worker's error: raised here
+            report(f"[{done}/{len(groups)}] {', '.join(ids)}: {seconds:.1f} s")
+    finally:
+        pool.shutdown(cancel_futures=True)  # after an error: the queued groups are not run
     return time.perf_counter() - start
 
 
@@ -85,17 +134,29 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--jobs", type=int, default=None, help="processes (default: every core available)"
     )
+    parser.add_argument(
+        "--import",
+        dest="modules",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="a module to import first, in every process (one that registers users' ids)",
+    )
     parser.add_argument("--quiet", action="store_true", help="only the total")
     args = parser.parse_args(argv)
     if args.jobs is not None and args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
-    try:
-        wall = warm(
-            args.ids or None, args.jobs, report=(lambda line: None) if args.quiet else print
-        )
-    except ValueError as error:
-        parser.error(str(error))
-    print(f"mech_envs.warm: {len(args.ids) or len(mech_envs.ALL_IDS)} id(s) in {wall:.1f} s")
+    import gymnasium as gym
+
+    for module in args.modules:
+        importlib.import_module(module)
+    unknown = [env_id for env_id in args.ids if env_id not in gym.registry]
+    if unknown:
+        parser.error(f"not registered: {unknown} (--import the module that registers them)")
+    ids = args.ids or list(mech_envs.ALL_IDS)
+    report = (lambda line: None) if args.quiet else print
+    wall = warm(ids, args.jobs, args.modules, report=report)
+    print(f"mech_envs.warm: {len(ids)} id(s) in {wall:.1f} s")
 
 
 if __name__ == "__main__":

@@ -169,3 +169,19 @@ def test_references_beat_zero_action_on_a_rung():
     assert len(zero["returns"]) == len(reference["returns"]) == 6
     assert np.mean(reference["returns"]) > np.mean(zero["returns"]) + 100
     assert sum(reference["success"]) >= 5 and sum(zero["success"]) == 0
+
+
+def test_the_noisy_rung_names_every_knob_of_the_easy_challenge():
+    """Its description names the easy preset's two knobs, with their values; a knob added to the
+    preset later would make the description wrong, and this fail."""
+    import dataclasses
+
+    from mech_envs import challenges
+
+    easy = challenges.PRESETS["easy"]
+    quiet = dataclasses.replace(easy, observation_noise=0.0, action_noise=0.0)
+    assert quiet == challenges.Challenge(), (
+        "the easy preset has a knob the Noisy rung does not name"
+    )
+    text = mech_envs.RUNGS["Noisy"][1]
+    assert f"σ {easy.observation_noise:.2%}" in text and f"σ {easy.action_noise:g}" in text

@@ -30,7 +30,7 @@ def fake_results(seed_returns, zero=100.0, reference=300.0):
             "env": RUNG,
             "algo": "ppo",
             "seed": seed,
-            "budget": 1000,
+            "budget": protocol.BUDGETS["ppo"],
             "timesteps": 1000,
             "wall_s": 1.0,
             "commit": "abc1234",
@@ -73,7 +73,7 @@ def test_the_section_is_written_in_place_and_kept_by_the_plain_results(tmp_path)
     protocol.write_section(path, section)  # a second run replaces, not appends
     text = path.read_text()
     assert text.count(protocol.START) == 1 and "before" in text
-    assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
+    assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000000 | 3 |" in text
     assert "newest first:\n\n- a test run.\n- an earlier run.\n" in text
     assert protocol.kept_section(path) == section
     from training.benchmark import write_results
@@ -106,7 +106,9 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     record_path = tmp_path / "benchmarks" / "protocol.json"  # the repository's record
     record_path.parent.mkdir()
     record_path.write_text(json.dumps({"runs": ["42 Ray jobs of PPO."], "results": earlier}))
-    sac_runs = [{**run, "algo": "sac", "commit": "def5678"} for run in earlier[:2]]
+    sac_runs = [
+        {**run, "algo": "sac", "budget": 200_000, "commit": "def5678"} for run in earlier[:2]
+    ]
 
     def dispatch(jobs, address, num_cpus):
         assert [job[0] for job in jobs] == [protocol.train_rung] * 2 + [protocol.reference_rung]
@@ -115,7 +117,7 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     monkeypatch.setattr(training.jobs, "dispatch", dispatch)
     monkeypatch.setattr(protocol, "FIGURE", tmp_path / "protocol.png")
     args = argparse.Namespace(
-        tasks=["IntermediateAxis"], rungs=[RUNG], budget=1000, algo="sac", seeds=[0, 1],
+        tasks=["IntermediateAxis"], rungs=[RUNG], budget=200_000, algo="sac", seeds=[0, 1],
         out=tmp_path / "out", episodes=2, address=None, num_cpus=1, merge=True,
         results=tmp_path / "RESULTS.md", record=record_path,
     )  # fmt: skip
@@ -130,8 +132,8 @@ def test_a_merged_run_keeps_the_other_algorithms_runs_and_says_so(tmp_path, monk
     assert "kept the runs of 1 other (rung, algorithm, budget) triple(s)" in newest
     assert older == "42 Ray jobs of PPO."
     text = (tmp_path / "RESULTS.md").read_text()
-    assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000 | 3 |" in text
-    assert "| mech_envs/IntermediateAxis-v0 | SAC | 1000 | 2 |" in text
+    assert "| mech_envs/IntermediateAxis-v0 | PPO | 1000000 | 3 |" in text
+    assert "| mech_envs/IntermediateAxis-v0 | SAC | 200000 | 2 |" in text
 
 
 def test_algorithms_are_compared_on_the_rungs_they_all_ran():
@@ -139,7 +141,9 @@ def test_algorithms_are_compared_on_the_rungs_they_all_ran():
     ppo = fake_results([200.0, 250.0, 300.0])
     ppo += [{**r, "env": other} for r in fake_results([100.0, 100.0, 100.0])]  # PPO only
     sac = [
-        {**r, "algo": "sac"} for r in fake_results([300.0, 300.0, 300.0]) if not r.get("reference")
+        {**r, "algo": "sac", "budget": 200_000}
+        for r in fake_results([300.0, 300.0, 300.0])
+        if not r.get("reference")
     ]
     summary = protocol.aggregate(ppo + sac)
     assert summary["ppo"]["levels"][0]["tasks"] == 2
@@ -153,17 +157,22 @@ def test_algorithms_are_compared_on_the_rungs_they_all_ran():
 
 
 def test_another_budget_is_its_own_series_and_not_compared(tmp_path, monkeypatch):
-    """PPO at 1000 steps (its smallest: the primary) and at 10M on the same rung: two rows, the
-    10M one named for its budget, never averaged with the other nor in the comparison or plot."""
+    """PPO at 1M steps (its primary budget) and at 10M on the same rung: two rows, the 10M one
+    named for its budget, never averaged with the other nor in the comparison or plot; an
+    algorithm run only at another budget is not taken for its primary one."""
     small = fake_results([200.0, 250.0, 300.0])
     large = [
         {**r, "budget": 10_000_000} for r in fake_results([300.0] * 3) if not r.get("reference")
     ]
-    sac = [{**r, "algo": "sac"} for r in fake_results([300.0] * 3) if not r.get("reference")]
+    sac = [
+        {**r, "algo": "sac", "budget": 200_000}
+        for r in fake_results([300.0] * 3)
+        if not r.get("reference")
+    ]
     summary = protocol.aggregate(small + large + sac)
     assert sorted(summary) == ["ppo", "ppo@10M", "sac"]
     assert summary["ppo@10M"]["rungs"][RUNG]["iqm"] == 1.0 and not summary["ppo@10M"]["primary"]
-    assert summary["ppo"]["rungs"][RUNG]["budget"] == 1000
+    assert summary["ppo"]["rungs"][RUNG]["budget"] == 1_000_000
     assert summary["ppo@10M"]["shared_levels"] == {} and summary["ppo"]["shared_levels"]
     text = protocol.table(summary)
     assert "| mech_envs/IntermediateAxis-v0 | PPO@10M | 10000000 | 3 | 1.00 [" in text
@@ -171,3 +180,6 @@ def test_another_budget_is_its_own_series_and_not_compared(tmp_path, monkeypatch
     protocol.plot_rungs(summary, tmp_path / "rungs.png")
     assert (tmp_path / "protocol.png").stat().st_size > 0 and (tmp_path / "rungs.png").exists()
     assert protocol.budget_name(200_000) == "200k" and protocol.budget_name(10**7) == "10M"
+    assert sorted(protocol.aggregate([*large, *sac, small[-1]])) == ["ppo@10M", "sac"]  # no "ppo"
+    with pytest.raises(ValueError, match="two budgets share a name"):
+        protocol.aggregate(small + large + [{**r, "budget": 10_000_001} for r in large])

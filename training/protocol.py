@@ -131,16 +131,18 @@ def iqm_with_interval(scores: np.ndarray, seed: int = 0) -> tuple[float, float, 
 
 def series_of(runs: list[dict]) -> dict[tuple[str, int], str]:
     """(algorithm, budget) -> the name its runs aggregate under: the algorithm's own name at its
-    primary budget (:data:`BUDGETS`, or the smallest it ran where it ran none at that), else the
-    name with the budget (``ppo@10M``): a budget is another benchmark, never averaged in."""
+    primary budget (:data:`BUDGETS`; the smallest it ran for an algorithm not named there), else
+    the name with the budget (``ppo@10M``): a budget is another benchmark, never averaged in."""
     budgets: dict[str, set] = {}
     for r in runs:
         budgets.setdefault(r["algo"], set()).add(r["budget"])
     names = {}
     for algo, ran in budgets.items():
-        primary = BUDGETS.get(algo) if BUDGETS.get(algo) in ran else min(ran)
+        primary = BUDGETS.get(algo, min(ran))
         for budget in ran:
             names[algo, budget] = algo if budget == primary else f"{algo}@{budget_name(budget)}"
+    if len(set(names.values())) < len(names):
+        raise ValueError(f"two budgets share a name: {sorted(names)}")
     return names
 
 
@@ -237,7 +239,7 @@ def plot(summary: dict, path: pathlib.Path) -> None:
             tasks = counts[0] if len(set(counts)) == 1 else "/".join(counts)  # per level
             left.errorbar(
                 x, iqm, yerr=[iqm - ci[0], ci[1] - iqm], marker="o", capsize=4,
-                label=f"{algo.upper()} ({tasks} tasks)",
+                label=f"{algo.upper()} at {budget_name(result['budget'])} ({tasks} tasks)",
             )  # fmt: skip
         scores = np.concatenate(
             [v["test_scores"] for k, v in result["rungs"].items() if k in shared]

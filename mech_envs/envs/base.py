@@ -194,12 +194,13 @@ class MechEnv(gym.Env):
         constructor refuses them naming them, not a step later."""
         values = self.derived(self.__dict__)
         for name, value in values.items():
-            try:
-                numbers = np.asarray(value, dtype=np.float64)
-            except (TypeError, ValueError):  # not a number: nothing to overflow
+            numbers = np.asarray(value)
+            if (
+                numbers.dtype.kind not in "fiuc"
+            ):  # not a number (None, a string): nothing to overflow
                 continue
             if not np.all(np.isfinite(numbers)):
-                shown = float(numbers) if numbers.ndim == 0 else validation.shown(value)
+                shown = numbers.item() if numbers.ndim == 0 else validation.shown(value)
                 raise FloatingPointError(f"{name}, derived from them, is {shown}")
         self.__dict__.update(values)
 

@@ -385,7 +385,9 @@ class LagrangeTriangleEnv(ThrustTask):
     playback_speed = 2.0
 
     def setup(self, render_mode):
-        with np.errstate(all="ignore"):  # what overflows or underflows is refused below
+        # a derived entry that overflows is refused by set_derived, a scale that over- or
+        # underflows below
+        with np.errstate(all="ignore"):
             self.set_derived()
             rate, side = self.angular_rate, self.side
             scales = np.array(

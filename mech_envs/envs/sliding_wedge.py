@@ -122,14 +122,14 @@ class SlidingWedgeEnv(MechEnv):
             validation.at_least_zero,
         ),
         Argument("action_cost", 0.01, "weight of action² in the reward", validation.at_least_zero),
-        Argument(
+        *timing(0.05),
+        Argument(  # after timing: positional arguments keep their places
             "tolerance",
             0.05,
             "the success window, a fraction of L: |q - q*| < tolerance · L and "
             "|q'| < tolerance · sqrt(g L)",
             validation.within(1e-6, 1.0),
         ),
-        *timing(0.05),
     )
     challenge_ranges = challenges.presets(
         angle=challenges.around(np.pi / 6, 0.02, 0.05, 0.1),
