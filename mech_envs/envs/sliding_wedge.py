@@ -126,8 +126,8 @@ class SlidingWedgeEnv(MechEnv):
         Argument(  # after timing: positional arguments keep their places
             "tolerance",
             0.05,
-            "the success window, a fraction of L: |q - q*| < tolerance · L and "
-            "|q'| < tolerance · sqrt(g L)",
+            "the success window, a fraction of L: the ball within tolerance · L of the target "
+            "and slower than tolerance · sqrt(g L)",
             validation.within(1e-6, 1.0),
         ),
     )
