@@ -199,14 +199,21 @@ def aggregate(results: list[dict]) -> dict:
     return out
 
 
+def rung_at(task: str, level: int) -> str | None:
+    """The id of ``task``'s rung at ``level`` (an index into :data:`LEVEL_NAMES`: the rung's name,
+    not its place on the ladder), or None where the task has no such rung."""
+    env_id = mech_envs.LADDERS[task][0].replace("-v0", LEVEL_NAMES[level])
+    return env_id if env_id in mech_envs.LADDERS[task] else None
+
+
 def levels_of(rungs: dict, allowed: set) -> dict:
     """Per rung level, the IQM and CI of the (seeds, tasks) matrix of the ``allowed`` rungs."""
     levels = {}
-    for level in range(max(len(ladder) for ladder in mech_envs.LADDERS.values())):
+    for level in range(len(LEVEL_NAMES)):
         columns = [
-            rungs[ladder[level]]["test_scores"]
-            for ladder in mech_envs.LADDERS.values()
-            if level < len(ladder) and ladder[level] in allowed
+            rungs[env_id]["test_scores"]
+            for task in mech_envs.LADDERS
+            if (env_id := rung_at(task, level)) in allowed
         ]
         if columns and len({len(c) for c in columns}) == 1:
             matrix = np.array(columns).T  # (seeds, tasks)
@@ -290,10 +297,10 @@ def plot_rungs(summary: dict, path: pathlib.Path) -> None:
     for ax, (name, result) in zip(axes[0], series.items()):
         grid = np.full((len(tasks), len(LEVEL_NAMES)), np.nan)
         for row, task in enumerate(tasks):
-            for column, level in enumerate(LEVEL_NAMES):
-                env_id = mech_envs.LADDERS[task][0].replace("-v0", level)
+            for column in range(len(LEVEL_NAMES)):
+                env_id = rung_at(task, column)
                 rung = result["rungs"].get(env_id)
-                if env_id not in mech_envs.LADDERS[task]:
+                if env_id is None:
                     grid[row, column] = 0.0  # white, and said
                     ax.text(column, row, "none", ha="center", va="center", fontsize=6.5,
                             color="0.55")  # fmt: skip

@@ -195,9 +195,7 @@ class MechEnv(gym.Env):
         values = self.derived(self.__dict__)
         for name, value in values.items():
             numbers = np.asarray(value)
-            if (
-                numbers.dtype.kind not in "fiuc"
-            ):  # not a number (None, a string): nothing to overflow
+            if numbers.dtype.kind not in "fiuc":  # None, a string: nothing to overflow
                 continue
             if not np.all(np.isfinite(numbers)):
                 shown = numbers.item() if numbers.ndim == 0 else validation.shown(value)
