@@ -14,15 +14,18 @@ task layer alone.  Medians of several rounds; docs/architecture.md quotes them.
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
-import gymnasium as gym
-import numpy as np
+os.environ.setdefault("MECH_ENVS_COMPILE", "wait")  # the compiled driver timed, never a stand-in
 
-import mech_envs  # noqa: F401  (registers the ids)
-from mech_envs import fast
-from mech_envs.envs import task as task_layer
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mech_envs  # noqa: E402, F401  (registers the ids)
+from mech_envs import fast  # noqa: E402
+from mech_envs.envs import task as task_layer  # noqa: E402
 from mech_envs.envs.compiled import NO_PUSH
 
 

@@ -20,10 +20,10 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
-import tempfile
 import textwrap
 import time
 import timeit
@@ -31,6 +31,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+# speeds of the compiled driver: kernels compiled before the clocks start, never the numpy stand-in
+# of a first use (mech_envs.background; benchmarks/first_use.py measures that)
+os.environ.setdefault("MECH_ENVS_COMPILE", "wait")
 
 import gymnasium as gym  # noqa: E402
 import numba  # noqa: E402
@@ -188,52 +192,6 @@ def memory(env_id: str, num_envs: int) -> tuple[float, float, float]:
     return int(peak) / 1024, int(before) / 1024, float(rate)
 
 
-COMPILE_SCRIPT = """
-import importlib, sys, time
-start = time.perf_counter()
-import gymnasium as gym, numpy as np, mech_envs
-imported = time.perf_counter()
-out = [imported - start]
-modules = dict(arg.split("=", 1) for arg in sys.argv[1:] if "=" in arg)
-for env_id in (arg for arg in sys.argv[1:] if "=" not in arg):
-    t = time.perf_counter()
-    if env_id in modules:  # a user's system: its model's derivation (or the cached formulas) counts too
-        importlib.import_module(modules[env_id])
-    env = gym.make(env_id)  # a user's system compiles (or loads) its kernels here, a built-in below
-    env.reset(seed=0)  # the first reset and step compile, or load, the kernels they need
-    env.step(env.action_space.sample())
-    out.append(time.perf_counter() - t)
-print(*out)
-"""
-
-
-def compile_times(ids) -> list[tuple[str, float, float]]:
-    """First reset and step per id in a fresh process: compiling into an empty cache, then loading it."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = {
-            **os.environ,
-            "PYTHONPATH": str(ROOT),
-            "NUMBA_CACHE_DIR": cache,
-            "MECH_ENVS_CACHE": cache,
-        }
-        modules = [f"{env_id}={USER_SYSTEMS[env_id]}" for env_id in ids if env_id in USER_SYSTEMS]
-        runs = [
-            [
-                float(v)
-                for v in subprocess.run(
-                    [sys.executable, "-c", COMPILE_SCRIPT, *ids, *modules],
-                    capture_output=True,
-                    text=True,
-                    check=True,
-                    env=env,
-                    cwd=ROOT,
-                ).stdout.split()
-            ]
-            for _ in range(2)
-        ]
-    return [(env_id, cold, warm) for env_id, cold, warm in zip(ids, runs[0][1:], runs[1][1:])]
-
-
 def physics_rates(env_id: str, num_envs: int = 4096, seconds: float = 0.3) -> tuple[float, float]:
     """Rows/s of the physics alone (one control step of every row) on the fast path and the reference path."""
     envs = gym.make_vec(env_id, num_envs=num_envs)
@@ -363,9 +321,7 @@ def main(argv=None) -> int:
         help="ids to measure (default: every registered id, then the users' systems of examples/)",
     )
     parser.add_argument("--memory-envs", type=int, default=65_536)
-    parser.add_argument(
-        "--quick", action="store_true", help="2 repeats of 0.15 s, no memory or compile runs"
-    )
+    parser.add_argument("--quick", action="store_true", help="2 repeats of 0.15 s, no memory runs")
     parser.add_argument("--markdown", type=Path, help="also write the report to this file")
     args = parser.parse_args(argv)
     for env_id in args.ids:
@@ -507,16 +463,6 @@ def main(argv=None) -> int:
         sb3_lines += [
             f"| {name} | {fmt(learn)} | {fmt(alone)} |" for name, learn, alone in ppo_rates(sb3_id)
         ]
-    compile_lines = []
-    if not args.quick and fast.ENABLED:
-        compile_lines = [
-            "| id | gym.make + first reset + step, empty caches (compiles) | the same, warm caches (loads) |",
-            "|---|---|---|",
-        ]
-        compile_lines += [
-            f"| {env_id} | {cold:.2f} s | {warm:.2f} s |"
-            for env_id, cold, warm in compile_times(args.ids)
-        ]
     load_end = os.getloadavg()
 
     report = [
@@ -575,20 +521,15 @@ def main(argv=None) -> int:
             "",
             "\n".join(sb3_lines),
         ]
-    if compile_lines:
-        report += [
-            "",
-            "First use of the compiled kernels: `gym.make` and the first reset and step of each id in a fresh process, in "
-            "order (a kernel compiled for one id serves the later ids of the same configuration; about 0.3 s of a warm "
-            "load is numba's own start-up; a user's system also imports its module, which derives the model or loads "
-            "its generated formulas from `MECH_ENVS_CACHE`, empty in the first run):",
-            "",
-            "\n".join(compile_lines),
-        ]
     text = "\n".join(report)
     print("\n" + text)
     if args.markdown:
-        args.markdown.write_text("# Benchmarks\n\n" + textwrap.dedent(text) + "\n")
+        # the sections the other benchmarks own (replace_section) stay, after this report
+        old = args.markdown.read_text() if args.markdown.exists() else ""
+        owned = re.findall(r"<!-- \S+ begins -->.*?<!-- \S+ ends -->", old, flags=re.DOTALL)
+        args.markdown.write_text(
+            "# Benchmarks\n\n" + textwrap.dedent(text) + "".join(f"\n\n{o}" for o in owned) + "\n"
+        )
         print(f"\nwrote {args.markdown}")
     return 0
 

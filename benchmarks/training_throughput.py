@@ -34,6 +34,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MECH_ENVS_COMPILE", "wait")  # the compiled driver timed, never a stand-in
 
 import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402

@@ -39,7 +39,7 @@ from mech_envs.envs.base import (
     reset_options,
 )
 from mech_envs.envs.compiled import NO_PUSH
-from mech_envs.envs.task import pack_record
+from mech_envs.envs.task import pack_record, taken_over
 
 
 def make_task(
@@ -442,6 +442,8 @@ class BatchedEpisodes:
 
     def _step_compiled(self, actions: np.ndarray):
         compiled, channel = self.compiled, self.channel
+        if compiled.stands_in_for is not None and compiled.stands_in_for.done():
+            compiled = self.compiled = self.task._compiled = taken_over(self.task, compiled)
         delivered, push = (actions, None) if channel is None else channel.act(actions)
         push = NO_PUSH if push is None else push
         arrays = (self.states, self._packed_memory, self._packed_start, delivered, push)
@@ -560,7 +562,7 @@ class BatchedEpisodes:
             self.states[rows],
             self._packed_memory[rows],
             self._packed_start[rows],
-            self.parameters[:, rows],
+            np.ascontiguousarray(self.parameters[:, rows]),  # C order, as the kernels take it
             out,
         )
         return {

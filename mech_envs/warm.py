@@ -29,18 +29,25 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 
 import mech_envs
+from mech_envs import background
 
 
 def warm_ids(env_ids: list[str], modules=()) -> float:
     """Import ``modules`` (they register users' ids), then run each id's single env for a reset
     and a step and its vector env of 2 rows for a reset, a step and a reset of one row, in this
     process: what compiles, or loads, the kernels each needs.  Returns the seconds taken."""
-    import gymnasium as gym
-    import numpy as np
-
     for module in modules:
         importlib.import_module(module)
     start = time.perf_counter()
+    with background.waiting():  # here to compile: in this process, not in the background
+        _run_ids(env_ids)
+    return time.perf_counter() - start
+
+
+def _run_ids(env_ids) -> None:
+    import gymnasium as gym
+    import numpy as np
+
     for env_id in env_ids:
         env = gym.make(env_id)
         env.reset(seed=0)
@@ -51,7 +58,6 @@ def warm_ids(env_ids: list[str], modules=()) -> float:
         envs.step(envs.action_space.sample())
         envs.reset(options={"reset_mask": np.array([True, False])})  # the rows that did not step
         envs.close()
-    return time.perf_counter() - start
 
 
 def systems_of(env_id: str) -> set[str]:

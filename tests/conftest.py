@@ -3,6 +3,10 @@ import os
 # Windows (render_mode="human") open on SDL's dummy driver: no display is needed.
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Kernels compiled where they are first used, not in the background with the numpy driver
+# standing in (mech_envs.background): every test's steps on the driver it means to test, whatever
+# the cache holds.  tests/test_background.py tests the background compilation.
+os.environ.setdefault("MECH_ENVS_COMPILE", "wait")
 
 import gymnasium  # noqa: E402
 import gymnasium.envs.registration  # noqa: E402

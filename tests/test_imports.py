@@ -19,6 +19,7 @@ LADDER = (
             "mech_envs.arrays",
             "mech_envs.validation",
             "mech_envs.fast",
+            "mech_envs.background",
             "mech_envs.codegen",
             "mech_envs.integrators",
             "mech_envs.formula",

@@ -256,7 +256,9 @@ class MechEnv(gym.Env):
         step = self._compiled if self._compiled is not None else self.episode_step()
         if step.build is None:
             return draws
-        return step.build(draws, step.columns(draws.shape[0]) if columns is None else columns)
+        # C order, as every kernel call takes it (a column pick p[:, rows] is F: another compile)
+        columns = step.columns(draws.shape[0]) if columns is None else np.ascontiguousarray(columns)
+        return step.build(draws, columns)
 
     def given_state(self, state) -> np.ndarray:
         """A start state given as ``options["state"]``, as a float64 copy, validated by the system.  A
@@ -267,10 +269,13 @@ class MechEnv(gym.Env):
 
     def episode_step(self) -> CompiledStep:
         """The driver of the next episode(s), with the task's parameters as they are now: the
-        compiled one, or the numpy reference driver without numba, with ``MECH_ENVS_FAST=0``, or
-        where the task's formulas do not compile."""
+        compiled one, or the numpy reference driver without numba, with ``MECH_ENVS_FAST=0``,
+        where the task's formulas do not compile, or standing in while they compile on their first
+        use (:mod:`mech_envs.background`: the first step after they are ready runs them)."""
         step = task_layer.compiled_step(self) if fast_path.ENABLED else None
-        return step if step is not None else task_layer.reference_step(self)
+        if step is not None:
+            return step
+        return task_layer.reference_step(self, stands_in_for=task_layer.compiling(self))
 
     def physical_control(self, action: np.ndarray, state: np.ndarray) -> np.ndarray:
         """The physical control (..., c) the task applies for clipped action(s) (..., m) at state(s)
@@ -409,6 +414,8 @@ class MechEnv(gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         compiled = self._compiled
+        if compiled.stands_in_for is not None and compiled.stands_in_for.done():
+            compiled = self._compiled = task_layer.taken_over(self, compiled)
         try:  # the hot path is this conversion alone; what is not numbers raises, and is told why
             a = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
@@ -568,7 +575,7 @@ def check_starts(
     with np.errstate(over="ignore", invalid="ignore"):
         if columns is None:
             columns = compiled.columns(states.shape[0])
-        compiled.begin(states.copy(), memory.copy(), start, columns, out)
+        compiled.begin(states.copy(), memory.copy(), start, np.ascontiguousarray(columns), out)
     undefined = np.any(np.isnan(out[layout.observation_rows]), axis=0)
     if undefined.any():
         raise ValueError(

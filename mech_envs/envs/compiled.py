@@ -159,7 +159,15 @@ class CompiledStep:
     """A driver: its kernels (module docstring) and the task's parameter record."""
 
     def __init__(
-        self, step, begin, parameters, layout: Layout, build=None, report=None, releases_gil=False
+        self,
+        step,
+        begin,
+        parameters,
+        layout: Layout,
+        build=None,
+        report=None,
+        releases_gil=False,
+        stands_in_for=None,
     ):
         self.step, self.begin, self.layout, self.build, self.report = (
             step,
@@ -170,6 +178,9 @@ class CompiledStep:
         )
         #: whether ``step`` runs without the GIL (numba's ``nogil``), so that threads may share a batch
         self.releases_gil = releases_gil
+        #: for the numpy driver standing in while the compiled one compiles: that
+        #: :class:`~mech_envs.background.Compilation` (None: this driver stays)
+        self.stands_in_for = stands_in_for
         # one column (P, 1): the kernels take the record of each row as a column of (P, B)
         self.parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1, 1)
 

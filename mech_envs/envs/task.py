@@ -54,6 +54,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import hashlib
+import importlib
 import inspect
 import operator
 import sys
@@ -64,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from mech_envs import background
 from mech_envs import fast as fast_path
 from mech_envs import formula as formula_module
 from mech_envs.envs.compiled import (
@@ -302,11 +304,13 @@ def physical_control(env, action, state) -> np.ndarray:
 
 
 # ----- the reference driver (numpy) --------------------------------------------------------------
-def reference_step(env, integrate=None) -> CompiledStep:
+def reference_step(env, integrate=None, stands_in_for=None) -> CompiledStep:
     """The numpy driver of ``env``'s formulas; ``integrate(states, controls, p)`` (B, n), (B, c), (P, B)
     -> (B, n) does the substeps (default: RK4 of the task's ``rates`` formula on columns, each row
     with its own parameters, then its ``project``; a task with only an ``advance`` kernel: the
-    system's ``integrate``, with the env's parameters for every row)."""
+    system's ``integrate``, with the env's parameters for every row).  ``stands_in_for``: the
+    compilation of the kernels it stands in for (:func:`compiling`); it then integrates on the
+    system's numpy reference, which needs nothing compiled."""
     f = _formulas(type(env))
     layout = env.layout
     rows = _Rows(layout)
@@ -323,9 +327,10 @@ def reference_step(env, integrate=None) -> CompiledStep:
             f.project(x, p)
             return x.T
     elif integrate is None:
+        numpy_integrate = system.integrate if stands_in_for is None else system.integrate_reference
 
         def integrate(states, controls, p):
-            return system.integrate(states, controls, dt, substeps)
+            return numpy_integrate(states, controls, dt, substeps)
 
     control_dim = system.control_dim
 
@@ -418,6 +423,7 @@ def reference_step(env, integrate=None) -> CompiledStep:
         f.output_layout,
         _quiet(build) if f.initial_state is not None else None,
         _quiet(report_rows),
+        stands_in_for=stands_in_for,
     )
 
 
@@ -435,13 +441,14 @@ def _quiet(function):
 
 # ----- the compiled driver (numba) ---------------------------------------------------------------
 def compiled_step(env) -> CompiledStep | None:
-    """The numba driver of ``env``'s formulas (None without numba, or where a formula does not
-    compile: the caller then runs :func:`reference_step`)."""
+    """The numba driver of ``env``'s formulas (None without numba, where a formula does not
+    compile, or while the kernels compile in the background on their first use: the caller then
+    runs :func:`reference_step`, which :func:`compiling` tells to stand in)."""
     if fast_path.numba is None:
         return None
     f = _formulas(type(env))
     if f.kernels is None:  # once per task class
-        f.kernels = _compile(f, env)
+        f.kernels = _first_kernels(f, env)
     if not f.kernels:
         return None
     step, begin, build, report_rows = f.kernels
@@ -450,31 +457,132 @@ def compiled_step(env) -> CompiledStep | None:
     )
 
 
-def _compile(f, env):
-    """The kernels of one task class, tried once on a row of its own start (so that a formula that
-    does not compile is found here, not in the middle of an episode)."""
-    layout = env.layout
-    kernels = _kernels(
-        f, layout, env.system.control_dim, stamp_of(source_modules(f)), _name_of(type(env))
-    )
+def compiling(env):
+    """The :class:`~mech_envs.background.Compilation` of the kernels of ``env``'s task class, while
+    it runs (None otherwise)."""
+    compilation = _formulas(type(env)).compilation
+    return None if compilation is None or compilation.done() else compilation
+
+
+def taken_over(env, stand_in: CompiledStep) -> CompiledStep:
+    """The driver that takes over from the numpy one that stood in while the kernels compiled (the
+    compiled one; the numpy one again where they do not compile), with the stand-in's parameter
+    column (a challenge's drift included)."""
+    compiled = env.episode_step()
+    compiled.parameters = stand_in.parameters
+    return compiled
+
+
+def _first_kernels(f, env):
+    """The kernels of a task class's first use, or None while they compile in the background
+    (:mod:`mech_envs.background`: started where numba's disk cache does not hold them yet, for
+    the package's own task classes, where :data:`~mech_envs.background.ENABLED`)."""
+    cls = type(env)
+    arguments = (env.layout, env.system.control_dim, pack_record(env), env.action_dim)
+    compilation = f.compilation
+    if compilation is None:
+        if background.ENABLED and _built_in(cls) and not _cached(f, cls, *arguments):
+            try:
+                f.compilation = background.Compilation(
+                    f"{__name__}:compile_kernels",
+                    (cls.__module__, cls.__qualname__, *arguments[1:]),
+                    cls.__name__,
+                )
+                return None
+            except OSError:  # no process to be had: compile here
+                pass
+    elif not compilation.done():
+        return None
+    elif compilation.failure() is not None:
+        warnings.warn(
+            f"{cls.__name__}: compiling its kernels in the background failed; compiling them "
+            f"here\n{compilation.failure()}",
+            RuntimeWarning,
+            stacklevel=5,
+        )
+    return _compile(f, cls, *arguments)
+
+
+def compile_kernels(module: str, qualified_name: str, control_dim, record, action_dim) -> None:
+    """Compile the kernels of the task class ``module.qualified_name`` into numba's disk cache: the
+    background compilation's work (:mod:`mech_envs.background`)."""
+    cls = importlib.import_module(module)
+    for name in qualified_name.split("."):
+        cls = getattr(cls, name)
+    _compile(_formulas(cls), cls, cls.layout, control_dim, record, action_dim)
+
+
+def _built_in(cls) -> bool:
+    """Whether ``cls`` is one of the package's task classes, which a fresh interpreter finds by
+    module and name.  Not a user's: their module may do work when imported (it would run in the
+    compiling process too), a class made at run time (a user's system's) or in ``__main__`` is not
+    found there, and a user's system compiles in seconds."""
+    target = sys.modules.get(cls.__module__)
+    if target is None or not cls.__module__.startswith("mech_envs."):
+        return False
+    for name in cls.__qualname__.split("."):
+        target = getattr(target, name, None)
+    return target is cls
+
+
+def _cached(f, cls, layout, control_dim, record, action_dim) -> bool:
+    """Whether numba's disk cache holds the step kernel for its first call (read from numba's cache
+    index without loading it; False where that cannot be read)."""
+    step = _uncompiled_kernels(f, cls, layout, control_dim)[0]
+    arguments = _trial_arguments(layout, record, action_dim)
     try:
-        record = pack_record(env)[:, None]
-        out = np.zeros((layout.output_layout().width, 1))
-        states = np.zeros((1, layout.state._size))
-        if kernels[2] is not None:
-            kernels[2](np.zeros((1, layout.draws._size)), record)
-        memory = np.zeros((1, layout.memory._size))
-        start = np.zeros((1, layout.invariants._size))
+        signature = tuple(fast_path.numba.typeof(a) for a in arguments["step"])
+        key = step._cache._index_key(signature, step.targetctx.codegen())
+        return key in step._cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 (numba's internals moved: compile in the background)
+        return False
+
+
+def _trial_arguments(layout, record, action_dim) -> dict[str, tuple]:
+    """The arguments of each kernel's first call: one row of zeros with the parameter ``record``,
+    in the C order every caller passes."""
+    record = np.ascontiguousarray(record, dtype=np.float64)[:, None]
+    out = np.zeros((layout.output_layout().width, 1))
+    states = np.zeros((1, layout.state._size))
+    memory = np.zeros((1, layout.memory._size))
+    start = np.zeros((1, layout.invariants._size))
+    draws = None if layout.draws is None else np.zeros((1, layout.draws._size))
+    return {
+        "build": (draws, record),
+        "begin": (states, memory, start, record, out),
+        "step": (states, memory, start, np.zeros((1, action_dim)), NO_PUSH, record, out),
+        "report": (states, memory, start, record, out),  # a vector env's partial reset
+    }
+
+
+def _uncompiled_kernels(f, cls, layout, control_dim):
+    """The task class's kernels as numba dispatchers, made once (they compile on their first call)."""
+    if f.dispatchers is None:
+        f.dispatchers = _kernels(f, layout, control_dim, stamp_of(source_modules(f)), _name_of(cls))
+    return f.dispatchers
+
+
+def _compile(f, cls, layout, control_dim, record, action_dim):
+    """The kernels of task class ``cls``, tried once on a row of a start with the parameter
+    ``record`` (so that a formula that does not compile is found here, not in the middle of an
+    episode)."""
+    kernels = _uncompiled_kernels(f, cls, layout, control_dim)
+    step, begin, build, report = kernels
+    arguments = _trial_arguments(layout, record, action_dim)
+    try:
+        if build is not None:
+            build(*arguments["build"])
         with np.errstate(all="ignore"):
-            kernels[1](states, memory, start, record, out)
-            kernels[0](states, memory, start, np.zeros((1, env.action_dim)), NO_PUSH, record, out)
+            begin(*arguments["begin"])
+            step(*arguments["step"])
+            report(*arguments["report"])
     except fast_path.numba.core.errors.NumbaError as error:
         reason = " ".join(str(error).split())[:300]
         warnings.warn(
-            f"{type(env).__name__}: its formulas do not compile ({type(error).__name__}: {reason}); it runs on the "
+            f"{cls.__name__}: its formulas do not compile ({type(error).__name__}: {reason}); it runs on the "
             f"numpy reference driver",
             RuntimeWarning,
-            stacklevel=4,
+            stacklevel=2,
         )
         return ()
     return kernels
@@ -745,9 +853,12 @@ class _Formulas:
             )
         self.functions = tuple(functions)
         self.output_layout = cls.layout.output_layout()
-        self.kernels = (
-            None  # the compiled driver's (step, begin, build), () where they do not compile
-        )
+        #: the compiled driver's (step, begin, build, report), () where they do not compile
+        self.kernels = None
+        #: the kernels as numba dispatchers, before they have compiled
+        self.dispatchers = None
+        #: the background compilation of a first use (mech_envs.background), once started
+        self.compilation = None
 
 
 def _formulas(cls) -> _Formulas:
