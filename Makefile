@@ -66,6 +66,7 @@ bench: $(STAMP)  # the soak: 10^8 steps per id (a few minutes), exit 1 if the me
 	$(PY) benchmarks/throughput.py
 	$(PY) benchmarks/thread_scaling.py
 	$(PY) benchmarks/variation.py
+	$(PY) benchmarks/first_use.py
 	$(PY) benchmarks/soak.py
 
 # The site, into docs/_build/html/: Sphinx + MyST + Furo, warnings as errors.  docs/generate.py

@@ -41,9 +41,10 @@ TAKEOVER_LIMIT = 300.0
 
 def probe(env_id: str, module: str | None = None) -> dict:
     """This process's first use of ``env_id`` (``module`` registers it), then steps until the
-    compiled driver has taken over: the seconds each took from before ``import mech_envs``, the
-    stand-in's steps and the first observations, and numba's compile events in this process after
-    the first use, its vector env's first reset, step and partial reset included."""
+    compiled driver has taken over in its single env and in a vector env of 4 rows made beside it:
+    the seconds each took from before ``import mech_envs``, the stand-in's steps, the first
+    observations of both, and numba's compile events in this process after the first use (the
+    vector env's first steps and a partial reset after the take-over included)."""
     started = time.perf_counter()
     import gymnasium as gym
     import numpy as np
@@ -67,24 +68,29 @@ def probe(env_id: str, module: str | None = None) -> dict:
     observations = [env.reset(seed=3)[0].tolist(), env.step(actions[0])[0].tolist()]
     first_use = time.perf_counter() - started
     event.register("numba:compile", Compiles())
-    stood_in = env.unwrapped._compiled.stands_in_for is not None
+    envs = gym.make_vec(env_id, num_envs=4)
+    batch = np.broadcast_to(actions[:, None], (400, 4, actions.shape[1]))
+    vector_observations = [envs.reset(seed=3)[0].tolist(), envs.step(batch[0])[0].tolist()]
+    drivers = (lambda: env.unwrapped._compiled, lambda: envs.unwrapped.episodes.compiled)
+    stood_in = [driver().stands_in_for is not None for driver in drivers]
     steps, deadline = 1, time.monotonic() + TAKEOVER_LIMIT
-    while env.unwrapped._compiled.stands_in_for is not None and time.monotonic() < deadline:
+    while any(d().stands_in_for is not None for d in drivers) and time.monotonic() < deadline:
         if any(env.step(actions[steps % 400])[2:4]):
             env.reset()
+        envs.step(batch[steps % 400])
         steps += 1
     taken_over = time.perf_counter() - started
-    envs = gym.make_vec(env_id, num_envs=2)
-    envs.reset(seed=0)
-    envs.step(envs.action_space.sample())
-    envs.reset(options={"reset_mask": np.array([True, False])})
+    envs.reset(options={"reset_mask": np.array([True, False, True, False])})
+    envs.step(batch[0])
     return {
         "first_use_s": first_use,
-        "stood_in": stood_in,
-        "compiled": bool(env.unwrapped._compiled.releases_gil),
+        "stood_in": stood_in[0],
+        "vector_stood_in": stood_in[1],
+        "compiled": all(bool(d().releases_gil) for d in drivers),
         "taken_over_s": taken_over,
         "stand_in_steps": steps - 1,
         "observations": observations,
+        "vector_observations": vector_observations,
         "compiled_here": compiled_here,
     }
 

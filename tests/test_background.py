@@ -25,15 +25,17 @@ needs_numba = pytest.mark.skipif(
 @needs_numba
 def test_a_cold_first_use_steps_at_once_and_the_compiled_driver_takes_over(tmp_path):
     """SlidingWedge, empty cache: the first reset and step within the issue's 10 s (they take
-    ~0.4 s; a cold compile in the caller ~10 s), on the numpy stand-in, whose steps are those of the
-    numpy driver exactly; the compiled driver takes over, and the process that steps compiles
-    nothing itself, its vector env included (the background process compiled what it needs)."""
+    ~0.7 s; a cold compile in the caller ~15 s), on the numpy stand-in in the single env and in a
+    vector env beside it, whose steps are those of the numpy driver exactly; the compiled driver
+    takes over in both, mid-episode, and the process that steps compiles nothing itself (the
+    background process compiled what it needs, a partial reset's report included)."""
     cold = run_probe("mech_envs/SlidingWedge-v0", tmp_path / "cache")
     assert cold["first_use_s"] < 10.0
-    assert cold["stood_in"] and cold["compiled"] and cold["stand_in_steps"] > 0
-    assert cold["compiled_here"] == []
+    assert cold["stood_in"] and cold["vector_stood_in"] and cold["compiled"]
+    assert cold["stand_in_steps"] > 0 and cold["compiled_here"] == []
     numpy_driver = run_probe("mech_envs/SlidingWedge-v0", tmp_path / "unused", fast="0")
     assert cold["observations"] == numpy_driver["observations"]
+    assert cold["vector_observations"] == numpy_driver["vector_observations"]
     # now cached: the next process loads the kernels at its first use and never stands in
     warm = run_probe("mech_envs/SlidingWedge-v0", tmp_path / "cache")
     assert not warm["stood_in"] and warm["stand_in_steps"] == 0 and warm["compiled_here"] == []
