@@ -93,6 +93,15 @@ class Compilation:
         return "\n".join(lines[-6:]) or f"exit status {self._process.returncode}"
 
 
+def resolve(reference: str):
+    """What a ``"module:qualified_name"`` reference names (imported)."""
+    module, _, qualified = reference.partition(":")
+    target = importlib.import_module(module)
+    for name in qualified.split("."):
+        target = getattr(target, name)
+    return target
+
+
 @contextlib.contextmanager
 def waiting():
     """Compile first uses in the caller inside the block (:mod:`mech_envs.warm`: a process that is
@@ -110,10 +119,7 @@ def _run_compilation() -> int:
     call the function."""
     path, function, arguments = pickle.loads(sys.stdin.buffer.read())
     sys.path[:] = path
-    module, _, qualified = function.partition(":")
-    target = importlib.import_module(module)
-    for name in qualified.split("."):
-        target = getattr(target, name)
+    target = resolve(function)
     with open(LOCK_PATH, "a") as lock:
         if fcntl is not None:
             fcntl.flock(lock, fcntl.LOCK_EX)

@@ -69,3 +69,15 @@ def test_an_unknown_mode_is_refused_in_one_line():
     )
     assert result.returncode != 0
     assert "MECH_ENVS_COMPILE must be one of ('background', 'wait'), got 'later'" in result.stderr
+
+
+@needs_numba
+def test_a_users_system_compiles_in_the_background_too(tmp_path):
+    """A user's system (examples/double_pendulum.py, from T and V) is a class made at run time:
+    the compiling process makes it again from the model's pickle and the generated formulas
+    (``compile_recipe``), and the process that steps it compiles nothing itself."""
+    cold = run_probe("examples/DoublePendulum-v0", tmp_path / "cache")
+    assert cold["first_use_s"] < 10.0
+    assert cold["stood_in"] and cold["compiled"] and cold["compiled_here"] == []
+    numpy_driver = run_probe("examples/DoublePendulum-v0", tmp_path / "unused", fast="0")
+    assert cold["observations"] == numpy_driver["observations"]

@@ -614,6 +614,7 @@ _CLASSES: dict[tuple, type] = {}  # (generated module, angular mask) -> the mode
 
 def _task_class(model: MechanicalModel, actuated, terminate, angular) -> type:
     """The task class of one model: its records and the generated formulas, made once per process."""
+    given_actuated = actuated
     generated = model.generated(actuated, terminate)
     coordinates = model.coordinates
     actuated = list(model.free if actuated is None else actuated)
@@ -622,6 +623,10 @@ def _task_class(model: MechanicalModel, actuated, terminate, angular) -> type:
     cls = _CLASSES.get(key)
     if cls is None:
         cls = _CLASSES[key] = _make_task_class(model, generated, actuated, angular_mask)
+        # a fresh interpreter makes it again from the model (a pickle of sympy expressions) and
+        # the generated formulas in MECH_ENVS_CACHE: how its kernels compile in the background
+        ingredients = (model, given_actuated, terminate, tuple(angular))
+        cls.compile_recipe = classmethod(lambda c: (f"{__name__}:_task_class", ingredients))
     return cls
 
 

@@ -54,7 +54,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import hashlib
-import importlib
 import inspect
 import operator
 import sys
@@ -475,18 +474,18 @@ def taken_over(env, stand_in: CompiledStep) -> CompiledStep:
 
 def _first_kernels(f, env):
     """The kernels of a task class's first use, or None while they compile in the background
-    (:mod:`mech_envs.background`: started where numba's disk cache does not hold them yet, for
-    the package's own task classes, where :data:`~mech_envs.background.ENABLED`)."""
+    (:mod:`mech_envs.background`: started where numba's disk cache does not hold them yet and a
+    fresh interpreter can make the class, :func:`_recipe`, where
+    :data:`~mech_envs.background.ENABLED`)."""
     cls = type(env)
     arguments = (env.layout, env.system.control_dim, pack_record(env), env.action_dim)
     compilation = f.compilation
     if compilation is None:
-        if background.ENABLED and _built_in(cls) and not _cached(f, cls, *arguments):
+        recipe = _recipe(cls) if background.ENABLED else None
+        if recipe is not None and not _cached(f, cls, *arguments):
             try:
                 f.compilation = background.Compilation(
-                    f"{__name__}:compile_kernels",
-                    (cls.__module__, cls.__qualname__, *arguments[1:]),
-                    cls.__name__,
+                    f"{__name__}:compile_kernels", (*recipe, *arguments[1:]), cls.__name__
                 )
                 return None
             except OSError:  # no process to be had: compile here
@@ -503,26 +502,37 @@ def _first_kernels(f, env):
     return _compile(f, cls, *arguments)
 
 
-def compile_kernels(module: str, qualified_name: str, control_dim, record, action_dim) -> None:
-    """Compile the kernels of the task class ``module.qualified_name`` into numba's disk cache: the
-    background compilation's work (:mod:`mech_envs.background`)."""
-    cls = importlib.import_module(module)
-    for name in qualified_name.split("."):
-        cls = getattr(cls, name)
+def compile_kernels(recipe: str, ingredients: tuple, control_dim, record, action_dim) -> None:
+    """Compile the kernels of the task class that ``recipe(*ingredients)`` returns (``recipe`` a
+    ``"module:name"`` reference, :func:`_recipe`) into numba's disk cache: the background
+    compilation's work (:mod:`mech_envs.background`)."""
+    cls = background.resolve(recipe)(*ingredients)
     _compile(_formulas(cls), cls, cls.layout, control_dim, record, action_dim)
 
 
-def _built_in(cls) -> bool:
-    """Whether ``cls`` is one of the package's task classes, which a fresh interpreter finds by
-    module and name.  Not a user's: their module may do work when imported (it would run in the
-    compiling process too), a class made at run time (a user's system's) or in ``__main__`` is not
-    found there, and a user's system compiles in seconds."""
+def _recipe(cls) -> tuple[str, tuple] | None:
+    """How a fresh interpreter makes task class ``cls``: a ``"module:name"`` reference to a function
+    and its arguments (picklable), or None where it cannot (then the kernels compile in the
+    caller).  The package's own classes are found by module and name; a class made at run time
+    says how through its ``compile_recipe`` class method (a user's system's:
+    :mod:`mech_envs.envs.lagrangian_env`).  Not a user's own class: its module may do work when
+    imported, which would run in the compiling process too."""
+    made = getattr(cls, "compile_recipe", None)
+    if made is not None:
+        return made()
     target = sys.modules.get(cls.__module__)
     if target is None or not cls.__module__.startswith("mech_envs."):
-        return False
+        return None
     for name in cls.__qualname__.split("."):
         target = getattr(target, name, None)
-    return target is cls
+    return (
+        (f"{__name__}:class_named", (cls.__module__, cls.__qualname__)) if target is cls else None
+    )
+
+
+def class_named(module: str, qualified_name: str) -> type:
+    """The class ``module.qualified_name``."""
+    return background.resolve(f"{module}:{qualified_name}")
 
 
 def _cached(f, cls, layout, control_dim, record, action_dim) -> bool:
