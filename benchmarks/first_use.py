@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # throughput's helpers
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- first_use.py begins -->", "<!-- first_use.py ends -->"
 TARGET = 10.0  # s
-#: give up stepping on the stand-in after this long (a compile takes 2.5-55 s on these machines)
+#: give up stepping on the stand-in after this long (a compile took 14-75 s here: BENCHMARKS.md)
 TAKEOVER_LIMIT = 300.0
 
 

@@ -8,9 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
 import pytest
 
 from mech_envs import background, fast
+from mech_envs.envs import task as task_layer
+from mech_envs.envs.sliding_wedge import SlidingWedgeEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -81,3 +85,87 @@ def test_a_users_system_compiles_in_the_background_too(tmp_path):
     assert cold["stood_in"] and cold["compiled"] and cold["compiled_here"] == []
     numpy_driver = run_probe("examples/DoublePendulum-v0", tmp_path / "unused", fast="0")
     assert cold["observations"] == numpy_driver["observations"]
+
+
+class _EndsAfter:
+    """A background compilation that ends after ``looks`` looks (the kernels being cached already:
+    the take-over loads them)."""
+
+    def __init__(self, looks):
+        self.looks = looks
+
+    def done(self):
+        self.looks -= 1
+        return self.looks < 0
+
+    def failure(self):
+        return None
+
+
+def _rollout(env, steps=160):
+    """Observations, rewards and the drifts' info of ``steps`` steps of seeded random actions, and
+    the step at which the driver stopped standing in (None: it never stood in)."""
+    driver = (
+        (lambda: env.unwrapped.episodes.compiled)
+        if hasattr(env, "num_envs")
+        else (lambda: env.unwrapped._compiled)
+    )
+    rng = np.random.default_rng(5)
+    observations, rewards, infos, standing_in = [env.reset(seed=11)[0]], [], [], []
+    for _ in range(steps):
+        action = rng.uniform(-1, 1, env.action_space.shape)
+        observation, reward, terminated, truncated, info = env.step(action)
+        observations.append(observation)
+        rewards.append(reward)
+        infos.append([v for key, v in sorted(info.items()) if key.startswith("drift")])
+        if not hasattr(env, "num_envs") and (terminated or truncated):
+            observations.append(env.reset()[0])
+        standing_in.append(driver().stands_in_for is not None)
+    taken_over = standing_in.index(False) if standing_in[0] and not standing_in[-1] else None
+    return observations, rewards, infos, taken_over
+
+
+@needs_numba
+@pytest.mark.parametrize("vector", [False, True], ids=["single", "vector"])
+def test_the_compiled_driver_takes_over_mid_episode_where_the_stand_in_left_off(
+    monkeypatch, vector
+):
+    """Randomized physics and the hard challenge (its parameter drift lives in the driver's
+    parameter column): a run whose first 40 steps stand in, then hand over, matches the run
+    compiled throughout to the numpy driver's 1e-12 per step — values carried across, not
+    restarted (a take-over that dropped the drifted parameters differed by 5e-5)."""
+    kwargs = {"randomize": "medium", "challenge": "hard"}
+    if vector:
+        make = lambda: gym.make_vec("mech_envs/SlidingWedge-v0", num_envs=3, **kwargs)  # noqa: E731
+    else:
+        make = lambda: gym.make("mech_envs/SlidingWedge-v0", **kwargs)  # noqa: E731
+    compiled = _rollout(make())
+    assert compiled[3] is None
+    env = make()  # its construction tries the randomization's box on the compiled driver
+    f = task_layer._formulas(SlidingWedgeEnv)
+    monkeypatch.setattr(f, "kernels", None)
+    monkeypatch.setattr(f, "compilation", _EndsAfter(40))
+    handed_over = _rollout(env)
+    assert handed_over[3] is not None and 30 < handed_over[3] < 60
+    for a, b in zip(compiled[:3], handed_over[:3]):
+        np.testing.assert_allclose(np.array(b), np.array(a), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no os.fork")
+def test_a_process_forked_during_a_compilation_waits_for_it_too():
+    """A forked process cannot wait for its parent's child (its poll() would say it has ended at
+    once): it reads the status file the compiling process writes when it ends."""
+    compilation = background.Compilation("time:sleep", (2.0,), "a nap")
+    pid = os.fork()
+    if pid == 0:  # the forked process: not done at once, done once the nap is over
+        import time
+
+        started = time.monotonic()
+        early = compilation.done()
+        while not compilation.done():
+            time.sleep(0.05)
+        os._exit(0 if not early and time.monotonic() - started > 1.0 else 1)
+    _, status = os.waitpid(pid, 0)
+    compilation.wait()
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert compilation.done() and compilation.failure() is None

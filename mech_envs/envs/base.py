@@ -256,9 +256,10 @@ class MechEnv(gym.Env):
         step = self._compiled if self._compiled is not None else self.episode_step()
         if step.build is None:
             return draws
-        # C order, as every kernel call takes it (a column pick p[:, rows] is F: another compile)
+        # C order, as every kernel call takes it (a column pick p[:, rows] is F, a split of the
+        # uniforms a view: each another compile)
         columns = step.columns(draws.shape[0]) if columns is None else np.ascontiguousarray(columns)
-        return step.build(draws, columns)
+        return step.build(np.ascontiguousarray(draws), columns)
 
     def given_state(self, state) -> np.ndarray:
         """A start state given as ``options["state"]``, as a float64 copy, validated by the system.  A

@@ -457,10 +457,11 @@ def compiled_step(env) -> CompiledStep | None:
 
 
 def compiling(env):
-    """The :class:`~mech_envs.background.Compilation` of the kernels of ``env``'s task class, while
-    it runs (None otherwise)."""
-    compilation = _formulas(type(env)).compilation
-    return None if compilation is None or compilation.done() else compilation
+    """The :class:`~mech_envs.background.Compilation` of the kernels of ``env``'s task class until
+    they have taken over (None otherwise, or where none was started): a stand-in holds it even if
+    it ends in between, and its next step takes over."""
+    f = _formulas(type(env))
+    return f.compilation if f.kernels is None else None
 
 
 def taken_over(env, stand_in: CompiledStep) -> CompiledStep:
