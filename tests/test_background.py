@@ -45,6 +45,7 @@ def test_a_cold_first_use_steps_at_once_and_the_compiled_driver_takes_over(tmp_p
     assert not warm["stood_in"] and warm["stand_in_steps"] == 0 and warm["compiled_here"] == []
 
 
+@pytest.mark.slow  # a cold compile of ~15 s: in make test-slow
 @needs_numba
 def test_wait_mode_compiles_in_the_caller(tmp_path):
     """The kernels compile before the first reset returns; nothing is left to compile after."""
@@ -75,6 +76,7 @@ def test_an_unknown_mode_is_refused_in_one_line():
     assert "MECH_ENVS_COMPILE must be one of ('background', 'wait'), got 'later'" in result.stderr
 
 
+@pytest.mark.slow  # a cold compile and a derivation: in make test-slow
 @needs_numba
 def test_a_users_system_compiles_in_the_background_too(tmp_path):
     """A user's system (examples/double_pendulum.py, from T and V) is a class made at run time:
