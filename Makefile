@@ -28,7 +28,7 @@ test: $(STAMP)
 # (make test-libraries) and the browser's (tests/test_docs_site.py after make docs).  .ci/run runs
 # all three.  pytest exits 5 when nothing is selected: that is not a failure.
 test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q --ignore-glob='tests/test_lib_*.py' --ignore=tests/test_docs_site.py; status=$$?; if [ $$status -eq 5 ]; then echo "no checks are marked slow"; else exit $$status; fi
+	$(PY) -m pytest -m slow -q -n auto --ignore-glob='tests/test_lib_*.py' --ignore=tests/test_docs_site.py; status=$$?; if [ $$status -eq 5 ]; then echo "no checks are marked slow"; else exit $$status; fi
 
 # Other RL libraries' front doors (docs/libraries.md), slow ones included: TorchRL, skrl, Tianshou
 # and sbx (JAX) in .venv; Ray RLlib, which pins gymnasium==1.2.2, in .venv-rllib.  The imports first:

@@ -254,8 +254,10 @@ def test_a_variant_is_a_registry_row(monkeypatch):
         gym.registry.pop("test/IntermediateAxis-hard-v0")
 
 
-def test_arguments_that_change_the_layout_choose_the_class_given_by_position_too():
+def test_arguments_that_change_the_layout_choose_the_class_given_by_position_too(monkeypatch):
     from mech_envs.envs.heavy_top import AsymmetricHeavyTopEnv, HeavyTopEnv
+
+    monkeypatch.setattr(fast, "ENABLED", False)  # the class is the point, not its kernels
 
     asymmetric = (5.0e-5, 6.0e-5, 3.0e-5)
     assert type(HeavyTopEnv(asymmetric)) is AsymmetricHeavyTopEnv

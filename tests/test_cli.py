@@ -129,6 +129,7 @@ def wait_for_episodes(out, proc, deadline_s=180):
         time.sleep(0.5)
 
 
+@pytest.mark.slow  # a training in a subprocess: ~7-20 s, in make test-slow
 def test_sigterm_saves_like_ctrl_c_and_progress_is_printed_without_a_terminal(tmp_path):
     out = tmp_path / "terminated"
     proc = start_run(out, "--progress-every", "0.5")

@@ -38,6 +38,9 @@ CHROMIUM_FLAGS = [
     "--no-first-run",
 ]
 TUTORIALS = ("first-env.md", "training.md", "own-system.md")
+# own-system.md derives and compiles users' systems (~25 s cold): .ci/run's browser step runs this
+# whole file, make test the other two
+SLOW_TUTORIALS = ("own-system.md",)
 
 
 def env_pages() -> list[str]:
@@ -223,7 +226,10 @@ def python_blocks(markdown: str) -> list[str]:
     return re.findall(r"^```python\n(.*?)^```", markdown, flags=re.S | re.M)
 
 
-@pytest.mark.parametrize("tutorial", TUTORIALS)
+@pytest.mark.parametrize(
+    "tutorial",
+    [pytest.param(t, marks=pytest.mark.slow) if t in SLOW_TUTORIALS else t for t in TUTORIALS],
+)
 def test_tutorial_code_runs(tutorial, tmp_path, monkeypatch):
     """Each tutorial's ```python blocks, in order and in one namespace, run without error."""
     monkeypatch.chdir(tmp_path)

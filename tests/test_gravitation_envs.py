@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import mech_envs  # noqa: F401
+import mech_envs
 from mech_envs.controllers import classical_controller, continuous_lqr
 from mech_envs.systems.gravitation import collinear_linearisation
 
@@ -144,8 +144,16 @@ def test_station_keeping_bad_parameters():
         gym.make(STATION, radius=0.0)
 
 
-def test_station_keeping_integrates_any_masses():
+@pytest.mark.parametrize(
+    "fast",
+    [
+        pytest.param(True, marks=pytest.mark.slow, id="compiled"),
+        pytest.param(False, id="reference"),
+    ],
+)  # the any-masses class's kernels are a cold compile of ~55 s: the compiled driver in make test-slow
+def test_station_keeping_integrates_any_masses(fast, monkeypatch):
     """The reset assumes a light craft, the system does not: a massive third body still conserves."""
+    monkeypatch.setattr(mech_envs.fast, "ENABLED", fast)
     env = gym.make(STATION, masses=(0.5, 0.3, 0.2), gravitational_constant=2.0)
     env.reset(seed=0)
     for _ in range(5):

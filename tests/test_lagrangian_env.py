@@ -11,6 +11,7 @@ import sympy as sp
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from mech_envs import fast
 from mech_envs.envs.lagrangian_env import LagrangianEnv
 from mech_envs.lagrangian import LagrangianModel
 
@@ -114,9 +115,10 @@ def test_double_pendulum_example_runs_as_written():
 
 
 # ----- positional arguments ------------------------------------------------------------------------------
-def test_positional_arguments_work_as_keywords():
+def test_positional_arguments_work_as_keywords(monkeypatch):
     """The task class is chosen from model, actuated, terminate and angular by position or keyword
     alike: a terminate given by position used to be dropped (its episodes never ended)."""
+    monkeypatch.setattr(fast, "ENABLED", False)  # the class is the point, not its kernels
     env, theta = pendulum_env()
     model, stop = env.model, sp.Abs(theta) > 0.2
     names = [a.name for a in LagrangianEnv.arguments]

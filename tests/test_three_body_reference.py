@@ -57,6 +57,7 @@ def test_a_departure_far_from_the_plan_fails_more_often(controller):
     assert planned >= 0.95 and off["is_success"].mean() < planned - 0.3
 
 
+@pytest.mark.slow  # whole transfers on the reference's grid (~13 s): in make test-slow
 def test_a_wider_departure_window_flies_the_same_transfer_outside_it(controller):
     """The teacher of training.imitation: 8 steps of window, a start margin of 0.04 (less than the C
     its 8 steps of thrust remove): episodes that start outside the window thrust at the same steps."""

@@ -17,6 +17,7 @@ ENV = "mech_envs/IntermediateAxis-v0"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+@pytest.mark.slow  # three trainings and an evaluation (~15-19 s): in make test-slow
 def test_ppo_trains_resumes_and_evaluates(tmp_path):
     out = tmp_path / "ppo"
     train.main(
@@ -263,6 +264,7 @@ def test_every_registered_id_has_hyperparameters():
             assert hyperparams.load(algo, env_id)["policy"] == "MlpPolicy"
 
 
+@pytest.mark.slow  # a local Ray and two trainings: ~13-21 s, in make test-slow
 def test_benchmark_dispatches_through_a_local_ray(tmp_path):
     results_md = tmp_path / "RESULTS.md"
     readme = tmp_path / "README.md"
@@ -322,6 +324,7 @@ def test_rl_zoo3_trains_on_our_envs_with_our_yaml(tmp_path):
     zoo_trains_and_saves("rl_zoo3.train", tmp_path, "--gym-packages", "mech_envs")
 
 
+@pytest.mark.slow  # a local Ray and optuna's trials: ~20-35 s, in make test-slow
 def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
     from training import sweep
 
@@ -351,6 +354,7 @@ def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
     assert best["n_steps"] in (64, 128, 256, 512) and best["policy"] == "MlpPolicy"
 
 
+@pytest.mark.slow  # make demo's whole job (~16-19 s): in make test-slow
 def test_demo_writes_its_report_and_pictures(tmp_path):
     from training import demo
 

@@ -161,6 +161,7 @@ def test_a_registered_system_varies_its_symbols_through_every_entry_point():
     assert first == gym.make(cartpole.ENV_ID, randomize=ranges).reset(seed=0)[1]["parameters"]
 
 
+@pytest.mark.slow  # a training in a subprocess on a user's system it compiles: ~15-28 s, in make test-slow
 def test_training_train_takes_a_users_module(tmp_path):
     out = tmp_path / "run"
     command = [
