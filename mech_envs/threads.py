@@ -1,4 +1,4 @@
-"""A batch's rows stepped on several cores: contiguous blocks of rows, one thread each.
+"""A batch's rows stepped on several cores: contiguous blocks of rows, taken in turn by threads.
 
 The compiled step is one numba kernel that releases the GIL (``nogil``), so threads of this
 process can run it on disjoint rows at once.  Each block keeps its own contiguous copy of its rows'
@@ -6,6 +6,8 @@ parameter record and gets an output of its own: a block as a view ``p[:, lo:hi]`
 ``A`` layout, which kept LLVM from vectorising the system kernels across rows (IntermediateAxis,
 N = 4096: 4.5 ms a step in two views against 2.9 ms whole) and would compile every kernel a
 second time.  As contiguous blocks the kernels are the single-thread ones, called on fewer rows.
+A few blocks a thread, taken in turn, let the thread that draws a step's resets meanwhile
+(:meth:`mech_envs.vector.BatchedEpisodes.step`) take fewer: one thread a core, none idle.
 
 Rows never read each other, so the result does not depend on the number of threads, bit for bit
 (tests/test_threads.py).  The pool is made in the process that uses it: a forked child (SB3's
@@ -14,6 +16,7 @@ Rows never read each other, so the result does not depend on the number of threa
 
 from __future__ import annotations
 
+import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -24,6 +27,9 @@ from mech_envs import validation
 #: fewer rows than this a thread do not pay for the handing over (benchmarks/throughput.py's
 #: thread-scaling rows: at 256 rows a thread, two threads stepped IntermediateAxis no faster than one)
 MIN_ROWS_PER_THREAD = 512
+
+#: blocks a thread: the threads take them in turn, so that one busy with a step's resets takes fewer
+BLOCKS_PER_THREAD = 4
 
 
 def available_cores() -> int:
@@ -58,16 +64,16 @@ def _pool(workers: int) -> ThreadPoolExecutor:
 
 
 class RowBlocks:
-    """``num_rows`` rows as ``threads`` contiguous blocks of (nearly) equal size."""
+    """``num_rows`` rows as contiguous blocks of (nearly) equal size, :data:`BLOCKS_PER_THREAD` for
+    each of ``threads`` threads, which take the next block not yet taken until none is left: a
+    thread that has other work first (a step's resets, drawn in Python) takes fewer."""
 
     def __init__(self, num_rows: int, threads: int):
-        edges = np.linspace(0, num_rows, threads + 1).round().astype(int)
+        self.threads = threads
+        count = min(num_rows, threads * BLOCKS_PER_THREAD) if threads > 1 else 1
+        edges = np.linspace(0, num_rows, count + 1).round().astype(int)
         self.bounds = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
         self.parameters: list[np.ndarray] | None = None  # each block's columns, contiguous
-
-    @property
-    def threads(self) -> int:
-        return len(self.bounds)
 
     def set_parameters(self, parameters: np.ndarray) -> None:
         """Copy every row's parameter columns ``(P, B)`` into the blocks."""
@@ -80,25 +86,32 @@ class RowBlocks:
             if inside.any():
                 block[:, rows[inside] - lo] = columns[:, inside]
 
-    def step(self, step, states, memory, start, actions, push, width: int) -> np.ndarray:
-        """The compiled ``step`` kernel on every block at once, in place as the kernel works;
-        the output ``(width, B)`` of all rows."""
+    def step(self, step, states, memory, start, actions, push, width: int, meanwhile=None):
+        """The compiled ``step`` kernel on every block, in place as the kernel works: the output
+        ``(width, B)`` of all rows, and what ``meanwhile()`` returned (None without it).
+
+        The pool's threads and this one take the blocks in turn; this thread first runs
+        ``meanwhile`` (Python, holding the GIL that the kernels give up), so that the machine's
+        cores share the kernels and the Python between them, one thread a core."""
         outputs = [np.empty((width, hi - lo)) for lo, hi in self.bounds]
+        taken = itertools.count()  # next() is atomic under the GIL: each block is taken once
 
-        def run(k: int) -> int:
-            lo, hi = self.bounds[k]
-            return step(
-                states[lo:hi],
-                memory[lo:hi],
-                start[lo:hi],
-                actions[lo:hi],
-                push if push.shape[0] == 0 else push[lo:hi],
-                self.parameters[k],
-                outputs[k],
-            )
+        def take_blocks() -> None:
+            while (k := next(taken)) < len(self.bounds):
+                lo, hi = self.bounds[k]
+                step(
+                    states[lo:hi],
+                    memory[lo:hi],
+                    start[lo:hi],
+                    actions[lo:hi],
+                    push if push.shape[0] == 0 else push[lo:hi],
+                    self.parameters[k],
+                    outputs[k],
+                )
 
-        others = [_pool(self.threads - 1).submit(run, k) for k in range(1, self.threads)]
-        run(0)  # this thread takes the first block
+        others = [_pool(self.threads - 1).submit(take_blocks) for _ in range(self.threads - 1)]
+        result = None if meanwhile is None else meanwhile()
+        take_blocks()
         for done in others:
             done.result()
-        return np.concatenate(outputs, axis=1)
+        return np.concatenate(outputs, axis=1), result

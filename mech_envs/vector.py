@@ -21,7 +21,7 @@ next-step autoreset) and :class:`mech_envs.sb3.MechSB3VecEnv` (SB3, same-step au
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +40,17 @@ from mech_envs.envs.base import (
 )
 from mech_envs.envs.compiled import NO_PUSH
 from mech_envs.envs.task import pack_record, taken_over
+
+
+class _Starts(NamedTuple):
+    """Rows' new episodes, drawn but not begun (:meth:`BatchedEpisodes.prepare_rows`)."""
+
+    rows: np.ndarray
+    states: np.ndarray
+    episode_parameters: dict[str, np.ndarray]
+    columns: np.ndarray  # the rows' parameter records (P, rows)
+    everything: bool  # every row, in order
+    values: dict[str, np.ndarray] | None  # the rows' argument values, where any vary
 
 
 def make_task(
@@ -139,9 +150,23 @@ class BatchedEpisodes:
         (validated, as ``options={"state": ...}``); with the task's ``randomize`` each row draws its
         arguments first, and ``parameters`` (argument name -> value, as ``options["parameters"]``)
         sets some in every row reset."""
+        starts = self.prepare_rows(rows, seeds, states, parameters)
+        if starts is not None:
+            self.begin_prepared(starts)
+
+    def prepare_rows(
+        self,
+        rows: np.ndarray,
+        seeds: Sequence[int | None] | None = None,
+        states=None,
+        parameters: dict | None = None,
+    ) -> _Starts | None:
+        """The first half of :meth:`reset_rows`: the rows' draws and starts, computed without
+        writing any row's state (None: no rows), so that it can run while the compiled step
+        advances the other rows on other threads (:meth:`step`'s ``resetting``)."""
         rows = np.asarray(rows, dtype=np.intp)
         if rows.size == 0:
-            return
+            return None
         task = self.task
         if states is not None and (
             isinstance(states, (str, bytes))
@@ -249,6 +274,15 @@ class BatchedEpisodes:
             if everything:  # a refused reset leaves the episodes as they were
                 self.compiled, task._compiled, self._output = previous
             raise
+        return _Starts(
+            rows, new, episode_parameters, columns, everything, drawn_values if varied else None
+        )
+
+    def begin_prepared(self, starts: _Starts) -> None:
+        """The second half of :meth:`reset_rows`: the prepared rows begin their episodes."""
+        rows, new, episode_parameters, columns, everything, drawn_values = starts
+        varied = drawn_values is not None
+        generators = [self.rngs[row] for row in rows.tolist()]
         if varied:
             self._keep_values(rows, drawn_values, everything)
         self._begin_rows(rows, new, episode_parameters, everything, columns, not varied)
@@ -427,20 +461,44 @@ class BatchedEpisodes:
             )
         return a.clip(-1.0, 1.0)
 
-    def step(self, actions: np.ndarray):
+    def step(self, actions: np.ndarray, resetting: np.ndarray | None = None):
         """Advance every row by one control step (clipped ``actions``): ``(reward, terminated,
-        truncated, numerical_error, terms)``; the states and memory are updated in place."""
+        truncated, numerical_error, terms)``; the states and memory are updated in place.
+
+        ``resetting``: rows that begin new episodes after this step (a next-step autoreset; their
+        step's results are the caller's to discard).  Where other threads step the rows, this
+        thread draws those rows' starts meanwhile (their generators, in the order
+        :meth:`reset_rows` draws): the resets' Python, otherwise a serial part of every step
+        (SlidingWedge-v0, N = 4096, random actions: ~275 resets a step, whose uniform draws alone
+        took 0.43 ms of a 1.57 ms step on one thread)."""
         if not self.started:
             raise RuntimeError("call reset() before step()")
-        reward, terminated, bad, terms = self._step_compiled(actions)
+        meanwhile = None
+        if resetting is not None and resetting.size and resetting.size < self.num_envs:
+
+            def meanwhile():  # an error waits for the step to end, then is raised
+                try:
+                    return self.prepare_rows(resetting)
+                except Exception as error:  # noqa: BLE001
+                    return error
+
+        reward, terminated, bad, terms, starts = self._step_compiled(actions, meanwhile)
         self.elapsed += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self.elapsed >= self.max_episode_steps
+        if isinstance(starts, Exception):
+            raise starts
+        if starts is not None:
+            self.begin_prepared(starts)
+        elif resetting is not None:
+            self.reset_rows(resetting)
         return reward.astype(np.float64), terminated, truncated, bad, terms
 
-    def _step_compiled(self, actions: np.ndarray):
+    def _step_compiled(self, actions: np.ndarray, meanwhile=None):
+        """The step's kernel on every row; where other threads run it, ``meanwhile()`` on this
+        thread in the meantime (its result returned last; None where it did not run)."""
         compiled, channel = self.compiled, self.channel
         if compiled.stands_in_for is not None and compiled.stands_in_for.done():
             compiled = self.compiled = self.task._compiled = taken_over(self.task, compiled)
@@ -448,11 +506,14 @@ class BatchedEpisodes:
         push = NO_PUSH if push is None else push
         arrays = (self.states, self._packed_memory, self._packed_start, delivered, push)
         blocks = self._row_blocks()
+        meanwhile_result = None
         if blocks is None:
             out = np.empty((compiled.layout.width, self.num_envs))
             compiled.step(*arrays, self.parameters, out)
         else:
-            out = blocks.step(compiled.step, *arrays, compiled.layout.width)
+            out, meanwhile_result = blocks.step(
+                compiled.step, *arrays, compiled.layout.width, meanwhile
+            )
         reward, terminated, bad, terms, info, observations = compiled.layout.batched(out)
         self._output = (terms, info, observations)
         self._fresh[:] = False
@@ -462,7 +523,7 @@ class BatchedEpisodes:
             if blocks is not None and channel.drift_slots.size:
                 blocks.set_parameters(self.parameters)
             channel.advance()
-        return reward, terminated, bad, terms
+        return reward, terminated, bad, terms, meanwhile_result
 
     def _row_blocks(self) -> threads.RowBlocks | None:
         """The rows' blocks for the step's threads (None: one thread steps them all, as it does
@@ -717,13 +778,12 @@ class MechVectorEnv(VectorEnv):
                 f"autoreset_mode=DISABLED: sub-env(s) {np.flatnonzero(self._autoreset).tolist()[:10]} "
                 'ended; reset them first (reset(options={"reset_mask": mask}))'
             )
-        reward, terminated, truncated, bad, terms = episodes.step(actions)
+        # next-step autoreset: these rows begin a new episode instead of stepping (drawn while
+        # the step's threads advance the others)
         resetting = self._autoreset
-        if (
-            resetting.any()
-        ):  # next-step autoreset: these rows begin a new episode instead of stepping
-            rows = np.flatnonzero(resetting)
-            episodes.reset_rows(rows)
+        rows = np.flatnonzero(resetting)
+        reward, terminated, truncated, bad, terms = episodes.step(actions, resetting=rows)
+        if rows.size:
             reward[rows], terminated[rows], truncated[rows], bad[rows] = 0.0, False, False, False
         done = terminated | truncated
         final = None

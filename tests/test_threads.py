@@ -30,7 +30,12 @@ def rollout(env_id, kwargs, num_threads, num_envs=37, steps=40):
     envs.action_space.seed(1)
     actions = [envs.action_space.sample() for _ in range(steps)]
     record = [observation]
-    for action in actions:
+    for t, action in enumerate(actions):
+        if t == 3:  # every third row anew: the rows' episodes end at different steps from here
+            observation, info = envs.reset(options={"reset_mask": np.arange(num_envs) % 3 == 0})
+            record += [observation] + [
+                np.asarray(v) for k, v in sorted(info.items()) if k[0] != "p"
+            ]
         observation, reward, terminated, truncated, info = envs.step(action)
         record += [observation, reward, terminated, truncated]
         record += [np.asarray(v) for k, v in sorted(info.items()) if k != "parameters"]
@@ -41,11 +46,21 @@ def rollout(env_id, kwargs, num_threads, num_envs=37, steps=40):
 
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES, ids=[c[0].split("/")[1] for c in CASES])
 def test_any_number_of_threads_gives_the_same_rollout_bit_for_bit(monkeypatch, env_id, kwargs):
+    """With the resets of some rows drawn while the threads step the others (next-step autoreset)."""
     monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)  # blocks of 12-13, 9-10 rows
+    overlapped = []
+    block_step = threads.RowBlocks.step
+
+    def counted(self, *args):
+        overlapped.append(args[-1] is not None)  # a reset drawn meanwhile
+        return block_step(self, *args)
+
+    monkeypatch.setattr(threads.RowBlocks, "step", counted)
     one, used_one = rollout(env_id, kwargs, 1)
     for count in (3, 4):
+        overlapped.clear()
         many, used = rollout(env_id, kwargs, count)
-        assert (used_one, used) == (1, count)
+        assert (used_one, used) == (1, count) and any(overlapped)
         assert len(many) == len(one)
         for a, b in zip(one, many):
             np.testing.assert_array_equal(a, b)
@@ -58,8 +73,19 @@ def test_the_thread_count_follows_the_cores_and_the_batch():
     assert threads.threads_for(3, 64 * rows) == 3
     assert threads.threads_for(8, 2 * rows + 1) == 2  # each thread keeps its minimum of rows
     assert threads.threads_for(None, rows - 1) == 1
-    blocks = threads.RowBlocks(10, 3)
-    assert blocks.bounds == [(0, 3), (3, 7), (7, 10)]
+    blocks = threads.RowBlocks(30, 2)  # the threads take BLOCKS_PER_THREAD blocks each, in turn
+    assert threads.BLOCKS_PER_THREAD == 4 and blocks.threads == 2
+    assert blocks.bounds == [
+        (0, 4),
+        (4, 8),
+        (8, 11),
+        (11, 15),
+        (15, 19),
+        (19, 22),
+        (22, 26),
+        (26, 30),
+    ]
+    assert threads.RowBlocks(5, 2).bounds == [(k, k + 1) for k in range(5)]
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, "2"])
