@@ -3,8 +3,9 @@ default) against one thread (``num_threads=1``), per id, at a few batch sizes.
 
 Each round times one thread and every core back to back for every id and size; the ratio is the
 median of the per-round ratios.  The target (issue #24): two threads at least 1.6 x one.  The
-threads share a step's kernel (mech_envs.threads); the Python around it (the resets' per-row
-draws, the info) stays on one thread, which bounds the gain.  Another busy process on the machine
+threads share a step's kernel (mech_envs.threads) and the resets' per-row draws run beside it
+(next-step autoreset); the Python around it (the output's views, the info) stays on one thread,
+which bounds the gain.  Another busy process on the machine
 takes the second core away: run it alone.  ``--markdown BENCHMARKS.md`` replaces this benchmark's
 section of that file.
 
