@@ -119,6 +119,10 @@ class Compilation:
         lines = self._log.read().decode(errors="replace").strip().splitlines()
         return "\n".join(lines[-6:]) or f"exit status {self._process.returncode}"
 
+    def __repr__(self):  # what a user printing a stand-in's compilation sees
+        state = "failed" if self.failure() is not None else "done" if self.done() else "running"
+        return f"<Compilation of {self.name}: {state}>"
+
     def __copy__(self):  # a copied env (copy.deepcopy of a vector env) waits for the same process
         return self
 

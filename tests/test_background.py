@@ -59,9 +59,11 @@ def test_a_compilation_runs_an_importable_function_in_its_own_process(tmp_path):
     compilation = background.Compilation("pathlib:Path.mkdir", (made,), "a folder")
     compilation.wait()
     assert compilation.done() and compilation.failure() is None and made.is_dir()
+    assert repr(compilation) == "<Compilation of a folder: done>"
     failing = background.Compilation("pathlib:Path.mkdir", (made,), "the same folder")
     failing.wait()
     assert failing.done() and "FileExistsError" in failing.failure()
+    assert repr(failing) == "<Compilation of the same folder: failed>"
 
 
 def test_an_unknown_mode_is_refused_in_one_line():
