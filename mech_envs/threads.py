@@ -110,8 +110,10 @@ class RowBlocks:
                 )
 
         others = [_pool(self.threads - 1).submit(take_blocks) for _ in range(self.threads - 1)]
-        result = None if meanwhile is None else meanwhile()
-        take_blocks()
-        for done in others:
-            done.result()
+        try:
+            result = None if meanwhile is None else meanwhile()
+        finally:  # whatever it raised, no thread is left writing the rows once this returns
+            take_blocks()
+            for done in others:
+                done.result()
         return np.concatenate(outputs, axis=1), result

@@ -476,10 +476,10 @@ class BatchedEpisodes:
         meanwhile = None
         if resetting is not None and resetting.size and resetting.size < self.num_envs:
 
-            def meanwhile():  # an error waits for the step to end, then is raised
+            def meanwhile():  # an error (Ctrl-C too) waits for the step to end, then is raised
                 try:
                     return self.prepare_rows(resetting)
-                except Exception as error:  # noqa: BLE001
+                except BaseException as error:  # noqa: BLE001
                     return error
 
         reward, terminated, bad, terms, starts = self._step_compiled(actions, meanwhile)
@@ -488,7 +488,7 @@ class BatchedEpisodes:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
             truncated = self.elapsed >= self.max_episode_steps
-        if isinstance(starts, Exception):
+        if isinstance(starts, BaseException):  # where reset_rows after the step raised it
             raise starts
         if starts is not None:
             self.begin_prepared(starts)

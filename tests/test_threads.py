@@ -47,12 +47,12 @@ def rollout(env_id, kwargs, num_threads, num_envs=37, steps=40):
 @pytest.mark.parametrize(("env_id", "kwargs"), CASES, ids=[c[0].split("/")[1] for c in CASES])
 def test_any_number_of_threads_gives_the_same_rollout_bit_for_bit(monkeypatch, env_id, kwargs):
     """With the resets of some rows drawn while the threads step the others (next-step autoreset)."""
-    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)  # blocks of 12-13, 9-10 rows
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)  # 3 or 4 threads, blocks of 2-4 rows
     overlapped = []
     block_step = threads.RowBlocks.step
 
     def counted(self, *args):
-        overlapped.append(args[-1] is not None)  # a reset drawn meanwhile
+        overlapped.append(args[-1] is not None)  # resets handed to the threads' step to draw
         return block_step(self, *args)
 
     monkeypatch.setattr(threads.RowBlocks, "step", counted)
@@ -64,6 +64,48 @@ def test_any_number_of_threads_gives_the_same_rollout_bit_for_bit(monkeypatch, e
         assert len(many) == len(one)
         for a, b in zip(one, many):
             np.testing.assert_array_equal(a, b)
+
+
+def test_a_ctrl_c_while_the_resets_are_drawn_leaves_the_batch_as_one_thread_does(monkeypatch):
+    """A KeyboardInterrupt in the resets' draws (drawn beside the threads' step) is raised once the
+    step has ended, where one thread raises it (reset_rows after the step): the same states, step
+    counts and observations, and the rollout goes on alike."""
+    monkeypatch.setattr(threads, "MIN_ROWS_PER_THREAD", 4)
+    from mech_envs.vector import BatchedEpisodes
+
+    prepare = BatchedEpisodes.prepare_rows
+    interrupt = {"at": None}
+
+    def interrupted(self, rows, *args, **kwargs):
+        if interrupt["at"] == "now":
+            interrupt["at"] = "done"
+            raise KeyboardInterrupt
+        return prepare(self, rows, *args, **kwargs)
+
+    monkeypatch.setattr(BatchedEpisodes, "prepare_rows", interrupted)
+    seen = []
+    for count in (1, 3):
+        envs = gym.make_vec("mech_envs/IntermediateAxis-v0", num_envs=37, num_threads=count)
+        envs.reset(seed=5, options={})
+        envs.reset(options={"reset_mask": np.arange(37) % 3 == 0})
+        envs.action_space.seed(1)
+        record, raised = [], 0
+        for t in range(30):
+            action = envs.action_space.sample()
+            if t == 12:  # as if every fourth row had ended: they reset in this step, interrupted
+                envs.unwrapped._autoreset[::4] = True
+                interrupt["at"] = "now"
+            try:
+                record.append(envs.step(action)[0])
+            except KeyboardInterrupt:
+                raised += 1
+            episodes = envs.unwrapped.episodes
+            record += [episodes.states.copy(), episodes.elapsed.copy(), episodes.observations()]
+        assert raised == 1 and interrupt["at"] == "done"
+        seen.append(record)
+        interrupt["at"] = None
+    for a, b in zip(*seen):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_the_thread_count_follows_the_cores_and_the_batch():
