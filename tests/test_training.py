@@ -210,6 +210,8 @@ def test_sigint_saves_the_model(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        # unbuffered, and a SIGABRT dumps every thread's stack (below: a run that outlives its SIGINT)
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONFAULTHANDLER": "1"},
     )
 
     def episodes_done():  # the Monitor CSV: a JSON header line, the column names, then one line per episode
@@ -220,8 +222,17 @@ def test_sigint_saves_the_model(tmp_path):
     deadline = time.time() + 180  # interrupt once training is under way, however loaded the machine
     while episodes_done() < 1 and time.time() < deadline:
         time.sleep(0.5)
+    interrupted_after = time.time() - deadline + 180
     proc.send_signal(signal.SIGINT)
-    output, _ = proc.communicate(timeout=120)
+    try:
+        output, _ = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # seen once in a loaded suite run: say where it was
+        proc.send_signal(signal.SIGABRT)
+        output, _ = proc.communicate()
+        pytest.fail(
+            f"the run went on for 120 s after a SIGINT sent {interrupted_after:.1f} s after its "
+            f"start; its output and stacks:\n{output[-6000:]}"
+        )
     assert proc.returncode == 0, output
     record = json.loads((out / "run.json").read_text())
     assert record["segments"][-1]["interrupted"] and 0 < record["timesteps"] < 1_000_000
