@@ -163,7 +163,9 @@ class BatchedEpisodes:
     ) -> _Starts | None:
         """The first half of :meth:`reset_rows`: the rows' draws and starts, computed without
         writing any row's state (None: no rows), so that it can run while the compiled step
-        advances the other rows on other threads (:meth:`step`'s ``resetting``)."""
+        advances the other rows on other threads (:meth:`step`'s ``resetting``).  A reset of
+        every row chooses the task's compiled step first (restored if the reset is refused): that
+        one never runs beside a step."""
         rows = np.asarray(rows, dtype=np.intp)
         if rows.size == 0:
             return None
