@@ -1,5 +1,6 @@
 """Smoke tests of the training scripts: a few hundred steps each, through the real entry points."""
 
+import argparse
 import json
 import os
 import signal
@@ -355,14 +356,43 @@ def test_optuna_sweep_dispatches_trials_through_a_local_ray(tmp_path):
             "1",
             "--num-cpus",
             "2",
+            "--enqueue",
+            '{"n_steps": 128}',
             "--out",
             str(tmp_path),
         ]
     )
     trials = json.loads((tmp_path / "IntermediateAxis-v0_ppo_trials.json").read_text())
     assert len(trials) == 2 and all("learning_rate" in t["params"] for t in trials)
+    assert trials[0]["params"]["n_steps"] == 128  # the enqueued trial ran first
+    assert all(0 <= t["success_rate"] <= 1 and t["wall_s"] > 0 for t in trials)
     best = hyperparams.load("ppo", ENV, tmp_path / "IntermediateAxis-v0_ppo.yml")
     assert best["n_steps"] in (64, 128, 256, 512) and best["policy"] == "MlpPolicy"
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_the_off_policy_search_space_is_written_as_entries_train_reads(algo):
+    import optuna
+
+    from training import sweep
+
+    trial = optuna.trial.FixedTrial(
+        {"learning_rate": 1e-3, "batch_size": 256, "gamma": 0.99, "tau": 0.01}
+        | {"gradient_steps": 4, "net_arch": "small", "noise_std": 0.2}
+    )
+    entry = hyperparams.load(algo, ENV) | sweep.sample(trial, algo)
+    assert entry["gradient_steps"] == 4 and ("noise_std" in entry) == (algo == "td3")
+    kwargs = hyperparams.parse_policy_kwargs(entry["policy_kwargs"])
+    assert kwargs == {"net_arch": [64, 64]}
+
+
+def test_sweep_enqueue_takes_only_a_json_object():
+    from training import sweep
+
+    assert sweep.json_object('{"gamma": 0.98}') == {"gamma": 0.98}
+    for bad in ("gamma=0.98", "[0.98]"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            sweep.json_object(bad)
 
 
 @pytest.mark.slow  # make demo's whole job (~16-19 s): in make test-slow
