@@ -8,9 +8,9 @@ ones, e.g. a candidate you already believe in); each trial trains with ``trainin
 sampled hyperparameters (the env's YAML entry overridden) and is scored by the mean return of
 deterministic episodes on the selection seeds (``training.solve.SOLVE_SEED``, ``SOLVE_SEED + 1``,
 …: never trained on, and apart from the evaluation seeds of RESULTS.md, which no choice may see).
-The best trial is written as an rl-zoo3 YAML entry to ``runs/sweep/<Env>_<algo>.yml``, ready to
-paste into ``training/hyperparams/<algo>.yml``; every trial (its success rate and training wall
-time too) goes to ``<Env>_<algo>_trials.json``.
+The best trial (the highest success rate, then return) is written as an rl-zoo3 YAML entry to
+``runs/sweep/<Env>_<algo>.yml``, ready to paste into ``training/hyperparams/<algo>.yml``; every
+trial (its success rate and training wall time too) goes to ``<Env>_<algo>_trials.json``.
 """
 
 from __future__ import annotations
@@ -142,7 +142,9 @@ def sweep(
                 trials_file.write_text(json.dumps(records, indent=2))
     finally:
         ray.shutdown()
-    best = max(records, key=lambda r: r["return_mean"])
+    # the entry's figures are success first (what RESULTS.md compares with the classical
+    # controller), then return; Optuna's objective is the return, which tells failures apart too
+    best = max(records, key=lambda r: (r["success_rate"], r["return_mean"]))
     return best, records
 
 
