@@ -276,6 +276,22 @@ def test_every_registered_id_has_hyperparameters():
             assert hyperparams.load(algo, env_id)["policy"] == "MlpPolicy"
 
 
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_every_task_has_its_own_off_policy_entry(algo):
+    """The tuned entries (issue 25): each task's -v0 is keyed in the file, not left to ``default``."""
+    import yaml
+
+    import mech_envs
+
+    table = yaml.safe_load((hyperparams.HYPERPARAMS_DIR / f"{algo}.yml").read_text())
+    missing = [ids[0] for ids in mech_envs.LADDERS.values() if ids[0] not in table]
+    assert not missing
+    for ids in mech_envs.LADDERS.values():
+        entry = table[ids[0]]
+        assert entry["policy"] == "MlpPolicy" and entry["n_timesteps"] > 0
+        hyperparams.to_model_kwargs(entry)  # its schedules and policy_kwargs parse
+
+
 @pytest.mark.slow  # a local Ray and two trainings: ~13-21 s, in make test-slow
 def test_benchmark_dispatches_through_a_local_ray(tmp_path):
     results_md = tmp_path / "RESULTS.md"
